@@ -1,0 +1,41 @@
+"""Small helpers shared by the whole package."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+
+
+def seed_everything(seed: int) -> np.random.Generator:
+    """Seed Python's ``random``, NumPy's global generator and torch; return a fresh Generator.
+
+    Same seed, same numbers: every notebook calls this once in its set-up cell.
+    """
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool):
+        raise TypeError(f"seed must be an int, got {type(seed).__name__} ({seed!r})")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    random.seed(int(seed))
+    np.random.seed(int(seed) % 2**32)
+    try:
+        import torch
+
+        torch.manual_seed(int(seed))
+    except ImportError:  # torch is a dependency, but seeding numpy alone is still useful
+        pass
+    return np.random.default_rng(int(seed))
+
+
+def check_finite_array(name: str, value, shape: tuple | None = None) -> np.ndarray:
+    """Return ``value`` as a float array; raise ValueError naming ``name`` if NaN/inf or
+    (when ``shape`` is given) if its shape differs. ``None`` in ``shape`` matches any size."""
+    arr = np.asarray(value, dtype=np.float64)
+    if shape is not None:
+        ok = arr.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, arr.shape))
+        if not ok:
+            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            raise ValueError(f"{name} must have shape {want}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {arr!r}")
+    return arr
