@@ -1,0 +1,56 @@
+# ilcourse: two commands do all set-up on a fresh machine.
+#   make lab    opens the course in JupyterLab (127.0.0.1 only)
+#   make test   runs lint, unit tests and every notebook
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+LOCK := requirements/lock.txt
+STAMP := $(VENV)/.ilcourse-installed
+JUPYTER_ARGS ?=
+PYTEST_ARGS ?=
+# Two workers fit a 2-core laptop; --dist loadfile keeps each notebook's cells on one worker.
+WORKERS ?= 2
+
+.PHONY: setup lab test lint demo lock student clean
+
+setup: $(STAMP)
+
+# Re-installs only when the lock or the package metadata changed: a second `make setup`
+# with an unchanged lock does nothing and takes well under a second.
+$(STAMP): $(LOCK) pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r $(LOCK)
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(STAMP)
+
+lab: setup
+	$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(JUPYTER_ARGS)
+
+lint: setup
+	$(VENV)/bin/ruff check ilcourse tests benchmarks
+
+test: setup lint
+	@start=$$(date +%s); \
+	MPLBACKEND=Agg PYTHONHASHSEED=0 $(VENV)/bin/pytest -n $(WORKERS) --dist loadfile \
+	  --nbval-lax --nbval-current-env tests notebooks $(PYTEST_ARGS); status=$$?; \
+	echo "make test: suite took $$(( $$(date +%s) - start )) s"; exit $$status
+
+demo: setup
+	MPLBACKEND=Agg $(PY) benchmarks/bench_reacher.py
+	MPLBACKEND=Agg $(PY) benchmarks/bench_pushbox.py
+
+# Regenerate the pinned lock from pyproject's ranges in a throw-away venv.
+# torch is pinned by hand to 2.13.0 (pip freeze prints 2.13.0+cpu, which only a CPU index has).
+lock:
+	rm -rf artifacts/lock-venv
+	$(PYTHON) -m venv artifacts/lock-venv
+	artifacts/lock-venv/bin/pip install --quiet torch==2.13.0
+	artifacts/lock-venv/bin/pip install --quiet -e '.[notebooks,dev,grading]'
+	artifacts/lock-venv/bin/pip freeze --exclude-editable | grep -v '^ilcourse' \
+	  | sed -E 's/^torch==.*/torch==2.13.0/' > $(LOCK)
+	rm -rf artifacts/lock-venv
+	@echo "wrote $(LOCK)"
+
+clean:
+	rm -rf $(VENV) artifacts .pytest_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""One algorithm a file: ``bc`` (behaviour cloning), ``dagger`` (DAgger and HG-DAgger)."""

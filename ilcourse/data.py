@@ -1,0 +1,360 @@
+"""Demonstrations as data: trajectories, flat (s, a) pairs, rollouts, and files.
+
+- ``Trajectory``: one episode. ``obs`` has T+1 rows (s_0 .. s_T, the last one is where the
+  episode stopped) and ``acts`` has T rows (a_0 .. a_{T-1}). Checked when it is built, so a
+  mistake (an off-by-one, a missing action) fails at once with a message, not later in training.
+- ``Transitions``: the flat dataset D = {(s_i, a_i)} that behaviour cloning trains on. DAgger
+  grows it by aggregation: ``D_next = D + new_pairs``.
+- ``rollout(env, policy, n_episodes, seed)``: run any callable ``obs -> action`` in an env.
+- ``save(path, trajectories)`` / ``load(path)``: a versioned ``.npz`` file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+FORMAT_VERSION = 1
+
+
+def _as_array(name: str, value) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype == object:
+        raise TypeError(f"{name} must be a numeric array, got an object array (ragged rows?)")
+    if arr.ndim == 0:
+        raise ValueError(f"{name} must have a leading time axis, got a scalar {arr!r}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """One episode: ``obs`` (T+1, ...), ``acts`` (T, ...), optional ``rews`` (T,), ``infos`` (T dicts).
+
+    ``terminal`` is True when the episode ended in a terminal state (``terminated`` in
+    Gymnasium), False when it was cut off by the horizon or by the caller (``truncated``).
+    """
+
+    obs: np.ndarray
+    acts: np.ndarray
+    rews: np.ndarray | None = None
+    infos: list[dict] | None = None
+    terminal: bool = False
+
+    def __post_init__(self):
+        obs = _as_array("obs", self.obs)
+        acts = _as_array("acts", self.acts)
+        if len(obs) != len(acts) + 1:
+            raise ValueError(
+                "obs must have one more row than acts (s_0..s_T and a_0..a_{T-1}), got "
+                f"obs with {len(obs)} rows and acts with {len(acts)} rows"
+            )
+        object.__setattr__(self, "obs", obs)
+        object.__setattr__(self, "acts", acts)
+        if self.rews is not None:
+            rews = _as_array("rews", self.rews)
+            if rews.shape != (len(acts),):
+                raise ValueError(
+                    f"rews must have shape ({len(acts)},) (one reward per action), got {rews.shape}"
+                )
+            object.__setattr__(self, "rews", rews)
+        if self.infos is not None:
+            infos = list(self.infos)
+            if len(infos) != len(acts):
+                raise ValueError(
+                    f"infos must have {len(acts)} entries (one per action), got {len(infos)}"
+                )
+            if not all(isinstance(i, dict) for i in infos):
+                raise TypeError("infos must be a list of dicts")
+            object.__setattr__(self, "infos", infos)
+        object.__setattr__(self, "terminal", bool(self.terminal))
+
+    def __len__(self) -> int:
+        """The number of steps T (actions), not of observations."""
+        return len(self.acts)
+
+    @property
+    def ret(self) -> float:
+        """The undiscounted return sum_t r_t (NaN if there are no rewards)."""
+        return float(np.sum(self.rews)) if self.rews is not None else float("nan")
+
+    @property
+    def is_success(self) -> bool:
+        """``info['is_success']`` of the last step (False when absent)."""
+        return bool(self.infos and self.infos[-1].get("is_success", False))
+
+
+@dataclass(frozen=True, eq=False)
+class Transitions:
+    """The flat dataset D = {(s_i, a_i)}_{i=1..N}: ``obs`` (N, ...) and ``acts`` (N, ...).
+
+    ``D1 + D2`` concatenates (dataset aggregation, D_{n+1} = D_n U new pairs); ``D[idx]``
+    indexes rows; ``D.minibatches(batch_size, seed)`` shuffles and yields batches.
+    """
+
+    obs: np.ndarray
+    acts: np.ndarray
+
+    def __post_init__(self):
+        obs = _as_array("obs", self.obs)
+        acts = _as_array("acts", self.acts)
+        if len(obs) != len(acts):
+            raise ValueError(
+                "obs and acts must have the same number of rows (one action per state), "
+                f"got {len(obs)} and {len(acts)}"
+            )
+        object.__setattr__(self, "obs", obs)
+        object.__setattr__(self, "acts", acts)
+
+    @classmethod
+    def from_trajectories(cls, trajectories: Sequence[Trajectory]) -> Transitions:
+        """Flatten episodes into (s_t, a_t) pairs, dropping each episode's last observation s_T
+        (no action was taken there)."""
+        trajectories = list(trajectories)
+        if not trajectories:
+            raise ValueError("trajectories must contain at least one Trajectory, got an empty list")
+        for i, traj in enumerate(trajectories):
+            if not isinstance(traj, Trajectory):
+                raise TypeError(f"trajectories[{i}] must be a Trajectory, got {type(traj).__name__}")
+        obs = np.concatenate([t.obs[:-1] for t in trajectories])
+        acts = np.concatenate([t.acts for t in trajectories])
+        return cls(obs, acts)
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    def __getitem__(self, idx) -> Transitions:
+        if isinstance(idx, (int, np.integer)):
+            idx = [idx]
+        return Transitions(self.obs[idx], self.acts[idx])
+
+    def __add__(self, other: Transitions) -> Transitions:
+        """Dataset aggregation: every pair of both datasets, in order."""
+        if not isinstance(other, Transitions):
+            return NotImplemented
+        if self.obs.shape[1:] != other.obs.shape[1:] or self.acts.shape[1:] != other.acts.shape[1:]:
+            raise ValueError(
+                "cannot concatenate Transitions of different shapes: "
+                f"obs {self.obs.shape[1:]} vs {other.obs.shape[1:]}, "
+                f"acts {self.acts.shape[1:]} vs {other.acts.shape[1:]}"
+            )
+        return Transitions(
+            np.concatenate([self.obs, other.obs]), np.concatenate([self.acts, other.acts])
+        )
+
+    @staticmethod
+    def concatenate(datasets: Sequence[Transitions]) -> Transitions:
+        datasets = list(datasets)
+        if not datasets:
+            raise ValueError("datasets must contain at least one Transitions, got an empty list")
+        out = datasets[0]
+        for d in datasets[1:]:
+            out = out + d
+        return out
+
+    def split(self, val_fraction: float, seed: int = 0) -> tuple[Transitions, Transitions]:
+        """A random (train, validation) split; ``val_fraction`` in [0, 1)."""
+        if not 0.0 <= val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+        perm = np.random.default_rng(seed).permutation(len(self))
+        n_val = int(round(val_fraction * len(self)))
+        return self[perm[n_val:]], self[perm[:n_val]]
+
+    def minibatches(self, batch_size: int, seed: int | np.random.Generator = 0):
+        """Yield shuffled ``(obs, acts)`` batches covering the dataset once (one epoch)."""
+        if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
+            raise ValueError(f"batch_size must be a positive int, got {batch_size!r}")
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        perm = rng.permutation(len(self))
+        for start in range(0, len(self), batch_size):
+            idx = perm[start : start + batch_size]
+            yield self.obs[idx], self.acts[idx]
+
+
+Policy = Callable[[np.ndarray], np.ndarray]
+
+
+def rollout(
+    env,
+    policy: Policy,
+    n_episodes: int,
+    seed: int = 0,
+    max_steps: int | None = None,
+    verbose: bool = False,
+) -> list[Trajectory]:
+    """Run ``policy`` (any callable obs -> action) for ``n_episodes`` episodes.
+
+    Episode i starts from ``env.reset(seed=seed + i)``, so the same seed gives the same
+    episodes. An episode ends when the env says terminated or truncated, or after
+    ``max_steps`` steps if given. ``policy`` may also be given a ``reset()`` method (for
+    example a DAgger mixture that draws its coin per episode); it is called before each episode.
+    """
+    if not isinstance(n_episodes, (int, np.integer)) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    if not callable(policy):
+        raise TypeError(f"policy must be callable obs -> action, got {type(policy).__name__}")
+    trajectories = []
+    for i in tqdm(range(n_episodes), desc="rollout", disable=not verbose):
+        if hasattr(policy, "reset"):
+            policy.reset()
+        obs, _ = env.reset(seed=int(seed) + i)
+        observations, actions, rewards, infos = [obs], [], [], []
+        terminated = truncated = False
+        while not (terminated or truncated):
+            action = policy(obs)
+            obs, reward, terminated, truncated, info = env.step(action)
+            observations.append(obs)
+            actions.append(action)
+            rewards.append(reward)
+            infos.append(info)
+            if max_steps is not None and len(actions) >= max_steps:
+                break
+        trajectories.append(
+            Trajectory(
+                np.asarray(observations),
+                np.asarray(actions),
+                np.asarray(rewards, dtype=np.float64),
+                infos,
+                terminal=bool(terminated),
+            )
+        )
+    return trajectories
+
+
+# --------------------------------------------------------------------------------------
+# Files. One .npz holds all episodes concatenated, with their lengths, so a file of
+# thousands of short episodes is still one small archive. Infos are stored as JSON.
+# --------------------------------------------------------------------------------------
+
+
+def _jsonable(value, where: str):
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return {"__ndarray__": value.tolist(), "dtype": str(value.dtype)}
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v, f"{where}[{k!r}]") for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v, where) for v in value]
+    if value is None or isinstance(value, (str, int, float)):
+        return value
+    raise TypeError(
+        f"{where} must hold numbers, strings, bools, lists, dicts or numpy arrays to be saved, "
+        f"got {type(value).__name__}"
+    )
+
+
+def _from_json(value):
+    if isinstance(value, dict):
+        if set(value) == {"__ndarray__", "dtype"}:
+            return np.asarray(value["__ndarray__"], dtype=value["dtype"])
+        return {k: _from_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_from_json(v) for v in value]
+    return value
+
+
+def save(path: str | os.PathLike, trajectories: Sequence[Trajectory]) -> Path:
+    """Write trajectories to ``path`` (``.npz``, format version ``FORMAT_VERSION``)."""
+    path = Path(path)
+    trajectories = list(trajectories)
+    if not trajectories:
+        raise ValueError("trajectories must contain at least one Trajectory, got an empty list")
+    for i, t in enumerate(trajectories):
+        if not isinstance(t, Trajectory):
+            raise TypeError(f"trajectories[{i}] must be a Trajectory, got {type(t).__name__}")
+    has_rews = [t.rews is not None for t in trajectories]
+    has_infos = [t.infos is not None for t in trajectories]
+    infos = [
+        _jsonable(t.infos, f"trajectories[{i}].infos") if t.infos is not None else None
+        for i, t in enumerate(trajectories)
+    ]
+    arrays = {
+        "format_version": np.asarray(FORMAT_VERSION),
+        "lengths": np.asarray([len(t) for t in trajectories], dtype=np.int64),
+        "obs": np.concatenate([t.obs for t in trajectories]),
+        "acts": np.concatenate([t.acts for t in trajectories]),
+        "has_rews": np.asarray(has_rews),
+        "rews": np.concatenate(
+            [t.rews if t.rews is not None else np.zeros(len(t)) for t in trajectories]
+        ),
+        "terminal": np.asarray([t.terminal for t in trajectories]),
+        "has_infos": np.asarray(has_infos),
+        "infos_json": np.asarray(json.dumps(infos)),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as f:  # a file object, so numpy does not append ".npz" to the name
+        np.savez_compressed(f, **arrays)
+    return path
+
+
+_REQUIRED = ("format_version", "lengths", "obs", "acts", "has_rews", "rews", "terminal",
+             "has_infos", "infos_json")
+
+
+def load(path: str | os.PathLike) -> list[Trajectory]:
+    """Read trajectories written by ``save``. A missing, truncated, corrupted or wrong-version
+    file raises ``ValueError`` naming the file and what is wrong."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no dataset file at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            missing = [k for k in _REQUIRED if k not in npz.files]
+            if "format_version" in npz.files:
+                version = int(npz["format_version"])
+                if version != FORMAT_VERSION:
+                    raise ValueError(
+                        f"{path}: format version {version} is not supported "
+                        f"(this ilcourse reads version {FORMAT_VERSION})"
+                    )
+            if missing:
+                raise ValueError(f"{path}: not an ilcourse dataset, missing fields {missing}")
+            data = {k: npz[k] for k in _REQUIRED}  # reading checks each member's CRC
+    except ValueError as err:
+        if str(err).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}: corrupted dataset file ({err})") from err
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError, KeyError) as err:
+        raise ValueError(f"{path}: truncated or corrupted dataset file ({err})") from err
+
+    lengths = data["lengths"]
+    n = len(lengths)
+    if np.any(lengths < 0) or data["obs"].shape[0] != lengths.sum() + n \
+            or data["acts"].shape[0] != lengths.sum() or data["rews"].shape[0] != lengths.sum():
+        raise ValueError(
+            f"{path}: corrupted dataset file (episode lengths {lengths.sum()} steps do not match "
+            f"{data['acts'].shape[0]} actions and {data['obs'].shape[0]} observations)"
+        )
+    try:
+        infos = json.loads(str(data["infos_json"]))
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: corrupted dataset file (infos are not valid JSON: {err})") from err
+    if not isinstance(infos, list) or len(infos) != n:
+        raise ValueError(f"{path}: corrupted dataset file (infos for {n} episodes expected)")
+
+    trajectories, o, a = [], 0, 0
+    for i, T in enumerate(lengths):
+        T = int(T)
+        trajectories.append(
+            Trajectory(
+                obs=data["obs"][o : o + T + 1],
+                acts=data["acts"][a : a + T],
+                rews=data["rews"][a : a + T] if data["has_rews"][i] else None,
+                infos=_from_json(infos[i]) if data["has_infos"][i] else None,
+                terminal=bool(data["terminal"][i]),
+            )
+        )
+        o, a = o + T + 1, a + T
+    return trajectories

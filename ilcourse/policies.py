@@ -1,0 +1,257 @@
+"""Policies pi_theta(a | s): small MLPs for continuous and discrete actions, and tables.
+
+Every policy is a callable ``obs -> action`` on numpy arrays (one observation or a batch),
+so the same ``rollout`` runs an expert, a learner or a DAgger mixture. The MLPs keep their
+torch network in ``policy.net`` and define the loss they are trained with:
+
+=====================  ==========================  =======================================
+policy                 output                      behaviour-cloning loss
+=====================  ==========================  =======================================
+DeterministicPolicy    a = mu_theta(s)             MSE: E ||a - mu_theta(s)||^2
+GaussianPolicy         N(mu_theta(s), sigma^2)     NLL: -E log N(a; mu_theta(s), sigma^2)
+CategoricalPolicy      softmax(logits_theta(s))    cross-entropy: -E log pi_theta(a | s)
+=====================  ==========================  =======================================
+
+MSE is the Gaussian NLL with a fixed sigma, up to a constant and a factor 1 / (2 sigma^2).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+
+import numpy as np
+import torch
+from torch import nn
+
+# The course's networks are tiny (two layers of 64): on a laptop CPU one thread is several
+# times faster than torch's default of one thread per core, which spends its time in
+# synchronisation (measured: 1.7 s vs 10 s for the same BC fit on 2 cores). Respect an
+# explicit OMP_NUM_THREADS for anyone who wants otherwise.
+if "OMP_NUM_THREADS" not in os.environ:
+    torch.set_num_threads(1)
+
+
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (64, 64)) -> nn.Sequential:
+    """A plain multilayer perceptron with tanh activations (smooth, well suited to control)."""
+    layers, last = [], in_dim
+    for h in hidden:
+        layers += [nn.Linear(last, h), nn.Tanh()]
+        last = h
+    layers.append(nn.Linear(last, out_dim))
+    return nn.Sequential(*layers)
+
+
+def _check_positive_int(name: str, value) -> int:
+    if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+        raise ValueError(f"{name} must be a positive int, got {value!r}")
+    return int(value)
+
+
+class MLPPolicy:
+    """Shared plumbing: input checks, observation normalisation, numpy <-> torch.
+
+    Observations are standardised with ``obs_mean`` / ``obs_std`` (set by ``fit_normalizer``,
+    which ``bc.train`` calls on the training data) because raw positions and velocities
+    differ in scale by orders of magnitude and an MLP learns much faster on unit-scale inputs.
+    """
+
+    def __init__(self, obs_dim: int, out_dim: int, hidden=(64, 64), seed: int = 0):
+        self.obs_dim = _check_positive_int("obs_dim", obs_dim)
+        torch.manual_seed(seed)  # the initial weights depend on the seed only
+        self.net = mlp(self.obs_dim, out_dim, tuple(hidden))
+        self.obs_mean = torch.zeros(self.obs_dim)
+        self.obs_std = torch.ones(self.obs_dim)
+        self._generator = torch.Generator().manual_seed(seed)  # for sampled actions
+
+    # -- plumbing ------------------------------------------------------------------------
+    def fit_normalizer(self, obs: np.ndarray) -> None:
+        obs = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
+        self.obs_mean = obs.mean(0)
+        self.obs_std = obs.std(0, unbiased=False).clamp_min(1e-6)
+
+    def _obs_tensor(self, obs) -> tuple[torch.Tensor, bool]:
+        arr = np.asarray(obs, dtype=np.float32)
+        single = arr.ndim == 1
+        if arr.ndim not in (1, 2) or arr.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"obs must have shape ({self.obs_dim},) or (N, {self.obs_dim}), got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"obs must be finite (no NaN or inf), got {arr}")
+        x = torch.as_tensor(arr).reshape(-1, self.obs_dim)
+        return x, single
+
+    def normalize(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs - self.obs_mean) / self.obs_std
+
+    def parameters(self):
+        return list(self.net.parameters())
+
+    def copy(self):
+        """An independent copy (DAgger warm-starts from the previous round's policy)."""
+        return copy.deepcopy(self)
+
+    def __call__(self, obs, deterministic: bool = True):
+        return self.act(obs, deterministic=deterministic)
+
+
+class DeterministicPolicy(MLPPolicy):
+    """a = mu_theta(s), trained with the mean squared error."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), seed: int = 0):
+        self.act_dim = _check_positive_int("act_dim", act_dim)
+        super().__init__(obs_dim, self.act_dim, hidden, seed)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(self.normalize(obs))
+
+    def loss(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """L_BC(theta) = E_{(s,a) ~ D} ||a - pi_theta(s)||^2 (sum over action dims, mean over D)."""
+        return ((acts - self.forward(obs)) ** 2).sum(-1).mean()
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True) -> np.ndarray:
+        x, single = self._obs_tensor(obs)
+        a = self.forward(x).numpy()
+        return a[0] if single else a
+
+
+class GaussianPolicy(MLPPolicy):
+    """pi_theta(a | s) = N(mu_theta(s), diag(sigma^2)) with a learned, state-independent log sigma."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), seed: int = 0,
+                 init_log_std: float = -0.5):
+        self.act_dim = _check_positive_int("act_dim", act_dim)
+        super().__init__(obs_dim, self.act_dim, hidden, seed)
+        self.log_std = nn.Parameter(torch.full((self.act_dim,), float(init_log_std)))
+
+    def parameters(self):
+        return [*self.net.parameters(), self.log_std]
+
+    def forward(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        return torch.distributions.Normal(self.net(self.normalize(obs)), self.log_std.exp())
+
+    def loss(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """L(theta) = -E_{(s,a) ~ D} log N(a; mu_theta(s), sigma^2) (summed over action dims)."""
+        return -self.forward(obs).log_prob(acts).sum(-1).mean()
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True) -> np.ndarray:
+        x, single = self._obs_tensor(obs)
+        dist = self.forward(x)
+        if deterministic:
+            a = dist.mean
+        else:
+            a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self._generator)
+        a = a.numpy()
+        return a[0] if single else a
+
+
+class CategoricalPolicy(MLPPolicy):
+    """pi_theta(a | s) = softmax(logits_theta(s)) over ``n_actions`` discrete actions.
+
+    With ``n_states`` set, observations are integer states that are one-hot encoded first
+    (a tabular MDP seen by a neural network).
+    """
+
+    def __init__(self, obs_dim: int | None, n_actions: int, hidden=(64, 64), seed: int = 0,
+                 n_states: int | None = None):
+        self.n_actions = _check_positive_int("n_actions", n_actions)
+        self.n_states = None if n_states is None else _check_positive_int("n_states", n_states)
+        if self.n_states is not None:
+            obs_dim = self.n_states
+        if obs_dim is None:
+            raise ValueError("obs_dim must be given unless n_states is (integer observations)")
+        super().__init__(obs_dim, self.n_actions, hidden, seed)
+
+    def _obs_tensor(self, obs):
+        if self.n_states is None:
+            return super()._obs_tensor(obs)
+        s = np.asarray(obs)
+        single = s.ndim == 0
+        s = s.reshape(-1)
+        if not np.issubdtype(s.dtype, np.integer) or np.any((s < 0) | (s >= self.n_states)):
+            raise ValueError(f"obs must be integer states in [0, {self.n_states}), got {obs!r}")
+        return self.one_hot(torch.as_tensor(s)), single
+
+    def one_hot(self, states: torch.Tensor) -> torch.Tensor:
+        return nn.functional.one_hot(states.long(), self.n_states).float()
+
+    def fit_normalizer(self, obs) -> None:
+        if self.n_states is None:  # one-hot inputs are already on a unit scale
+            super().fit_normalizer(obs)
+
+    def forward(self, obs: torch.Tensor) -> torch.distributions.Categorical:
+        if self.n_states is not None and obs.ndim == 1:
+            obs = self.one_hot(obs)
+        return torch.distributions.Categorical(logits=self.net(self.normalize(obs)))
+
+    def loss(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """Cross-entropy L(theta) = -E_{(s,a) ~ D} log pi_theta(a | s)."""
+        return -self.forward(obs).log_prob(acts.long().reshape(-1)).mean()
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True):
+        x, single = self._obs_tensor(obs)
+        dist = self.forward(x)
+        if deterministic:
+            a = dist.probs.argmax(-1)
+        else:
+            a = torch.multinomial(dist.probs, 1, generator=self._generator).reshape(-1)
+        a = a.numpy()
+        return int(a[0]) if single else a
+
+
+class TabularPolicy:
+    """pi(a | s) as a table ``probs`` of shape (n_states, n_actions); rows sum to 1.
+
+    ``act(s)`` plays the most likely action (ties: the lowest index) or, with
+    ``deterministic=False``, samples with the policy's own generator (seeded).
+    """
+
+    def __init__(self, probs, seed: int = 0):
+        probs = np.asarray(probs, dtype=np.float64)
+        if probs.ndim != 2:
+            raise ValueError(f"probs must have shape (n_states, n_actions), got {probs.shape}")
+        if not np.all(np.isfinite(probs)) or np.any(probs < 0):
+            raise ValueError("probs must be finite and non-negative")
+        if not np.allclose(probs.sum(1), 1.0, atol=1e-8):
+            bad = int(np.argmax(np.abs(probs.sum(1) - 1.0)))
+            raise ValueError(
+                f"probs rows must sum to 1, row {bad} sums to {probs[bad].sum():.6g}"
+            )
+        self.probs = probs
+        self.n_states, self.n_actions = probs.shape
+        self._rng = np.random.default_rng(seed)
+
+    @classmethod
+    def from_actions(cls, actions, n_actions: int) -> TabularPolicy:
+        """The deterministic policy that plays ``actions[s]`` in state s."""
+        actions = np.asarray(actions, dtype=int)
+        probs = np.zeros((len(actions), n_actions))
+        probs[np.arange(len(actions)), actions] = 1.0
+        return cls(probs)
+
+    def act(self, obs, deterministic: bool = True):
+        s = np.asarray(obs)
+        single = s.ndim == 0
+        s = s.reshape(-1)
+        if not np.issubdtype(s.dtype, np.integer) or np.any((s < 0) | (s >= self.n_states)):
+            raise ValueError(f"obs must be integer states in [0, {self.n_states}), got {obs!r}")
+        if deterministic:
+            a = self.probs[s].argmax(1)
+        else:
+            cdf = self.probs[s].cumsum(1)
+            a = (self._rng.random((len(s), 1)) > cdf).sum(1)
+            a = np.minimum(a, self.n_actions - 1)
+        return int(a[0]) if single else a
+
+    __call__ = act
+
+
+def gaussian_nll_fixed_sigma(mse: float, sigma: float, act_dim: int) -> float:
+    """The Gaussian NLL with fixed sigma written through the MSE (per sample):
+    -log N(a; mu, sigma^2 I) = ||a - mu||^2 / (2 sigma^2) + (act_dim / 2) log(2 pi sigma^2)."""
+    return mse / (2 * sigma**2) + 0.5 * act_dim * math.log(2 * math.pi * sigma**2)

@@ -1,0 +1,101 @@
+import numpy as np
+import pytest
+
+from ilcourse.algos import bc
+from ilcourse.data import Transitions
+from ilcourse.policies import CategoricalPolicy, DeterministicPolicy, GaussianPolicy
+
+
+def linear_expert_data(n=1000, seed=0, noise=0.0):
+    rng = np.random.default_rng(seed)
+    W = np.array([[1.0, -2.0, 0.5], [0.3, 0.0, -1.0]])
+    obs = rng.uniform(-1, 1, size=(n, 3))
+    acts = obs @ W.T + noise * rng.normal(size=(n, 2))
+    return Transitions(obs, acts), W
+
+
+def test_bc_mse_fits_a_linear_expert():
+    D, W = linear_expert_data()
+    policy, history = bc.train(D, loss="mse", n_epochs=150, lr=3e-3, seed=0)
+    assert isinstance(policy, DeterministicPolicy)
+    test_obs = np.random.default_rng(1).uniform(-1, 1, size=(500, 3))
+    err = np.mean(np.sum((policy(test_obs) - test_obs @ W.T) ** 2, axis=1))
+    assert err < 2e-3, err  # the function class contains the expert: near-exact fit
+    assert history["val_loss"][history["best_epoch"] - 1] == min(history["val_loss"])
+    assert history["train_loss"][-1] < history["train_loss"][0] / 50
+
+
+def test_bc_nll_learns_the_noise_level():
+    D, W = linear_expert_data(noise=0.2, n=2000)
+    policy, _ = bc.train(D, loss="nll", n_epochs=150, lr=3e-3, seed=0)
+    assert isinstance(policy, GaussianPolicy)
+    sigma = policy.log_std.exp().detach().numpy()
+    np.testing.assert_allclose(sigma, [0.2, 0.2], atol=0.03)
+    x = np.array([0.2, -0.4, 0.6])
+    np.testing.assert_allclose(policy(x), W @ x, atol=0.1)
+
+
+def test_bc_ce_classifies_discrete_actions():
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, size=(2000, 2))
+    acts = (obs[:, 0] > obs[:, 1]).astype(int) + 2 * (obs[:, 0] > 0)  # 4 classes
+    policy, _ = bc.train(Transitions(obs, acts), loss="ce", n_epochs=100, lr=3e-3, seed=0)
+    assert isinstance(policy, CategoricalPolicy) and policy.n_actions == 4
+    test = rng.uniform(-1, 1, size=(1000, 2))
+    truth = (test[:, 0] > test[:, 1]).astype(int) + 2 * (test[:, 0] > 0)
+    assert np.mean(policy(test) == truth) > 0.95
+
+
+def test_bc_ce_on_integer_states():
+    states = np.tile(np.arange(5), 40)
+    acts = (states % 2 == 0).astype(int)
+    policy, _ = bc.train(Transitions(states, acts), loss="ce", n_states=5, n_epochs=50,
+                         lr=1e-2, seed=0)
+    np.testing.assert_array_equal(policy(np.arange(5)), [1, 0, 1, 0, 1])
+    with pytest.raises(ValueError, match="n_states must be given"):
+        bc.train(Transitions(states, acts), loss="ce")
+
+
+def test_bc_is_deterministic_given_seed():
+    D, _ = linear_expert_data(n=300)
+    p1, h1 = bc.train(D, n_epochs=5, seed=3)
+    p2, h2 = bc.train(D, n_epochs=5, seed=3)
+    assert h1["train_loss"] == h2["train_loss"]
+    np.testing.assert_array_equal(p1(D.obs[:5]), p2(D.obs[:5]))
+
+
+def test_bc_early_stopping_stops_and_warm_start_continues():
+    D, _ = linear_expert_data(n=200, noise=1.0)
+    _, history = bc.train(D, n_epochs=500, patience=3, lr=1e-2, seed=0)
+    assert len(history["epoch"]) < 500
+    policy, _ = bc.train(D, n_epochs=3, val_fraction=0.0, seed=0)
+    again, h = bc.train(D, policy=policy, n_epochs=3, val_fraction=0.0, seed=0)
+    assert again is policy and np.isnan(h["val_loss"]).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"loss": "l1"}, ValueError, r"loss must be one of \('mse', 'nll', 'ce'\), got 'l1'"),
+        ({"n_epochs": 0}, ValueError, "n_epochs must be a positive int, got 0"),
+        ({"batch_size": 2.5}, ValueError, "batch_size must be a positive int, got 2.5"),
+        ({"lr": -1.0}, ValueError, "lr must be a positive number, got -1.0"),
+        ({"weight_decay": -0.1}, ValueError, "weight_decay must be >= 0, got -0.1"),
+        ({"val_fraction": 1.0}, ValueError, r"val_fraction must be in \[0, 1\), got 1.0"),
+        ({"patience": 0}, ValueError, "patience must be a positive int, got 0"),
+    ],
+)
+def test_bc_argument_errors(kwargs, error, match):
+    D, _ = linear_expert_data(n=20)
+    with pytest.raises(error, match=match):
+        bc.train(D, **kwargs)
+
+
+def test_bc_data_errors():
+    with pytest.raises(TypeError, match="transitions must be ilcourse.data.Transitions"):
+        bc.train((np.zeros((3, 2)), np.zeros((3, 1))))
+    bad = Transitions(np.array([[0.0, np.nan]]), np.zeros((1, 1)))
+    with pytest.raises(ValueError, match="transitions.obs must be finite"):
+        bc.train(bad)
+    with pytest.raises(ValueError, match=r"loss='mse' needs obs of shape \(N, obs_dim\)"):
+        bc.train(Transitions(np.zeros((4, 2)), np.zeros(4)))
