@@ -34,7 +34,7 @@ def check_finite_array(name: str, value, shape: tuple | None = None) -> np.ndarr
     if shape is not None:
         ok = arr.ndim == len(shape) and all(s is None or s == d for s, d in zip(shape, arr.shape))
         if not ok:
-            want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+            want = str(tuple("N" if s is None else s for s in shape)).replace("'N'", "N")
             raise ValueError(f"{name} must have shape {want}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {arr!r}")

@@ -1,0 +1,269 @@
+"""Exact quantities on tabular MDPs (no sampling): d_pi^t, J(pi), epsilon, TV, DP, the bounds.
+
+A policy is an array: ``pi[s, a] = pi(a | s)`` (stationary, shape (S, A)) or ``pi[t, s, a]``
+(time-dependent, shape (T, S, A)); every function takes both. An object with a ``probs`` table
+(``TabularExpert``, ``ilcourse.policies.TabularPolicy``) is read as its table.
+Costs follow ``ilcourse.envs.tabular``: C(s, a) in [0, 1], t = 0 .. T-1, and ``horizon``
+defaults to ``mdp.horizon``.
+
+References:
+    Ross & Bagnell (2010), "Efficient reductions for imitation learning", AISTATS (Thm 2.1: BC).
+    Ross, Gordon & Bagnell (2011), "A reduction of imitation learning and structured prediction
+        to no-regret online learning", AISTATS (Thm 3.2: DAgger).
+    Ziebart, Maas, Bagnell & Dey (2008), "Maximum entropy inverse reinforcement learning", AAAI;
+        Ziebart, Bagnell & Dey (2010) for the soft (causal) Bellman backup used here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import logsumexp
+
+from ilcourse.envs.tabular import TabularMDP
+
+# Two actions whose Q-values differ by less than this are a tie (broken towards the lower
+# index), so that rounding in sums such as 0.1 + 0.2 does not decide which action is "optimal".
+TIE_TOLERANCE = 1e-9
+
+
+def _check_mdp(mdp) -> TabularMDP:
+    base = getattr(mdp, "unwrapped", mdp)
+    if not isinstance(base, TabularMDP):
+        raise TypeError(f"mdp must be a TabularMDP, got {type(mdp).__name__}")
+    return base
+
+
+def _horizon(mdp: TabularMDP, horizon) -> int:
+    if horizon is None:
+        return mdp.horizon
+    if not isinstance(horizon, (int, np.integer)) or isinstance(horizon, bool):
+        raise TypeError(f"horizon must be an int, got {type(horizon).__name__} ({horizon!r})")
+    if horizon < 1:
+        raise ValueError(f"horizon must be >= 1, got {horizon}")
+    return int(horizon)
+
+
+def _policy(mdp: TabularMDP, pi, horizon: int, name: str = "pi") -> np.ndarray:
+    """``pi`` as a (T, S, A) array pi[t, s, a] (a stationary pi is repeated T times)."""
+    S, A, T = mdp.n_states, mdp.n_actions, horizon
+    pi = np.asarray(getattr(pi, "probs", pi), dtype=float)
+    if pi.shape == (S, A):
+        pi = np.broadcast_to(pi, (T, S, A))
+    elif pi.shape != (T, S, A):
+        raise ValueError(
+            f"{name} must have shape (S, A) = ({S}, {A}) or (T, S, A) = ({T}, {S}, {A}), "
+            f"got shape {pi.shape}"
+        )
+    if not np.all(np.isfinite(pi)) or np.any(pi < 0) or not np.allclose(pi.sum(-1), 1, atol=1e-8):
+        raise ValueError(f"{name} must hold probabilities pi(a | s) >= 0 summing to 1 over a")
+    return pi
+
+
+def _per_state_action(mdp: TabularMDP, values, name: str) -> np.ndarray:
+    """A cost or reward given per state (S,) or per state-action (S, A), as (S, A)."""
+    S, A = mdp.n_states, mdp.n_actions
+    values = np.asarray(values, dtype=float)
+    if values.shape == (S,):
+        values = np.repeat(values[:, None], A, axis=1)
+    if values.shape != (S, A) or not np.all(np.isfinite(values)):
+        raise ValueError(
+            f"{name} must be finite with shape (S,) = ({S},) or (S, A) = ({S}, {A}), "
+            f"got shape {values.shape}"
+        )
+    return values
+
+
+# ---------------------------------------------------------------------------------------------
+# Where a policy goes, and what it costs
+# ---------------------------------------------------------------------------------------------
+
+
+def state_distributions(mdp, pi, horizon: int | None = None) -> np.ndarray:
+    """d_pi^t for t = 0 .. T-1, shape (T, S): the distribution of s_t when following pi.
+
+        d^0 = mu0,   d^{t+1}(s') = sum_{s, a} d^t(s) pi_t(a | s) P(s' | s, a).
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    pi = _policy(mdp, pi, T)
+    d = np.zeros((T, mdp.n_states))
+    d[0] = mdp.mu0
+    for t in range(T - 1):
+        d[t + 1] = np.einsum("s,sa,sap->p", d[t], pi[t], mdp.P)
+    return d
+
+
+def average_visitation(mdp, pi, horizon: int | None = None) -> np.ndarray:
+    """d_pi(s) = (1/T) sum_t d_pi^t(s), shape (S,): the state distribution BC trains on."""
+    return state_distributions(mdp, pi, horizon).mean(axis=0)
+
+
+def visited_states(mdp, pi, horizon: int | None = None) -> np.ndarray:
+    """The states pi reaches with probability > 0 at some t < T (sorted indices).
+
+    For the expert these are the only states in its demonstrations: the ``known_states`` of BC.
+    """
+    return np.flatnonzero(state_distributions(mdp, pi, horizon).sum(axis=0) > 0)
+
+
+def evaluate(mdp, pi, horizon: int | None = None, cost=None) -> float:
+    """J(pi) = sum_{t=0}^{T-1} E_{s ~ d_pi^t, a ~ pi_t(.|s)}[C(s, a)], the expected total cost.
+
+    ``cost`` (S,) or (S, A) replaces ``mdp.cost`` (e.g. to score a policy under another cost).
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    C = mdp.cost if cost is None else _per_state_action(mdp, cost, "cost")
+    pi = _policy(mdp, pi, T)
+    d = state_distributions(mdp, pi, T)
+    return float(np.einsum("ts,tsa,sa->", d, pi, C))
+
+
+def expected_return(mdp, pi, horizon: int | None = None, reward=None) -> float:
+    """sum_t E[r(s_t, a_t)] with ``reward`` (S,) or (S, A), default r = -C (so it is -J(pi))."""
+    mdp = _check_mdp(mdp)
+    r = -mdp.cost if reward is None else _per_state_action(mdp, reward, "reward")
+    return -evaluate(mdp, pi, horizon, cost=-r)
+
+
+def feature_expectations(mdp, pi, horizon: int | None = None) -> np.ndarray:
+    """mu(pi) = E[sum_t phi(s_t)] = sum_t d_pi^t @ features, shape (k,) (Ziebart et al. 2008).
+
+    MaxEnt IRL matches these between the learner and the expert.
+    """
+    mdp = _check_mdp(mdp)
+    return state_distributions(mdp, pi, horizon).sum(axis=0) @ mdp.features
+
+
+def total_variation(p, q):
+    """TV(p, q) = 1/2 sum_s |p(s) - q(s)|, of (S,) arrays, or row by row of (T, S) arrays."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    if p.shape != q.shape or p.ndim not in (1, 2):
+        raise ValueError(
+            f"p and q must have the same shape, (S,) or (T, S), got {p.shape} and {q.shape}"
+        )
+    tv = 0.5 * np.abs(p - q).sum(axis=-1)
+    return float(tv) if p.ndim == 1 else tv
+
+
+def per_step_error(mdp, pi, pi_expert, horizon: int | None = None, under: str = "expert") -> float:
+    """epsilon = (1/T) sum_t E_{s ~ d^t}[ pi_t(a != pi_expert(s) | s) ], the expected 0-1 loss.
+
+    ``under='expert'``: d^t = d_expert^t, the epsilon of BC's bound (Ross & Bagnell 2010,
+    Thm 2.1), the error measured on the expert's own states, i.e. on the training distribution.
+    ``under='learner'``: d^t = d_pi^t, the error on the learner's own states, the epsilon of
+    DAgger's bound (Ross, Gordon & Bagnell 2011, Thm 3.2).
+    ``pi_expert`` must be deterministic (one-hot rows).
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    pi = _policy(mdp, pi, T)
+    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
+    if not np.all((pi_e == 0) | (pi_e == 1)):
+        raise ValueError("pi_expert must be deterministic (every row one-hot)")
+    if under not in ("expert", "learner"):
+        raise ValueError(f"under must be 'expert' or 'learner', got {under!r}")
+    d = state_distributions(mdp, pi_e if under == "expert" else pi, T)
+    p_agree = (pi * pi_e).sum(axis=-1)  # pi_t(pi_expert(s) | s), shape (T, S)
+    return float(np.mean(np.sum(d * (1.0 - p_agree), axis=1)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Dynamic programming
+# ---------------------------------------------------------------------------------------------
+
+
+def optimal_q(mdp, horizon: int | None = None, cost=None) -> tuple[np.ndarray, np.ndarray]:
+    """Finite-horizon Bellman backup (costs, minimised), from V*_T = 0 backwards:
+
+        Q*_t(s, a) = C(s, a) + sum_{s'} P(s' | s, a) V*_{t+1}(s'),   V*_t(s) = min_a Q*_t(s, a).
+
+    Returns Q (T, S, A) and V (T + 1, S); J(pi*) = mu0 @ V[0].
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    C = mdp.cost if cost is None else _per_state_action(mdp, cost, "cost")
+    Q = np.zeros((T, mdp.n_states, mdp.n_actions))
+    V = np.zeros((T + 1, mdp.n_states))
+    for t in reversed(range(T)):
+        Q[t] = C + mdp.P @ V[t + 1]
+        V[t] = Q[t].min(axis=1)
+    return Q, V
+
+
+def optimal_policy(mdp, horizon: int | None = None, cost=None) -> tuple[np.ndarray, np.ndarray]:
+    """The optimal time-dependent policy pi*[t, s, a] (T, S, A), one-hot, and V* (T + 1, S).
+
+    pi*_t(s) = argmin_a Q*_t(s, a) (see ``optimal_q``); ties go to the lowest action index.
+    """
+    Q, V = optimal_q(mdp, horizon, cost)
+    # First action within TIE_TOLERANCE of the minimum.
+    best = np.argmax(Q <= Q.min(axis=-1, keepdims=True) + TIE_TOLERANCE, axis=-1)
+    return np.eye(Q.shape[-1])[best], V
+
+
+def recoverability(mdp, horizon: int | None = None) -> float:
+    """u = max_{t, s, a} Q*_t(s, a) - V*_t(s): the most one wrong action can add to the cost-to-go.
+
+    The constant of DAgger's bound J(pi) <= J(pi*) + u T epsilon (Ross, Gordon & Bagnell 2011,
+    Thm 3.2). u ~ T on the cliff chain (a fall is forever), u = 1 / p_return on the
+    self-correcting chain.
+    """
+    Q, V = optimal_q(mdp, horizon)
+    return float(np.max(Q - V[:-1, :, None]))
+
+
+def soft_optimal_policy(mdp, reward, horizon: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum-entropy (soft) finite-horizon DP for ``reward`` (S,) or (S, A), from V_T = 0:
+
+        Q_t(s, a) = r(s, a) + sum_{s'} P(s' | s, a) V_{t+1}(s'),
+        V_t(s)    = log sum_a exp Q_t(s, a)          (computed stably with logsumexp),
+        pi_t(a|s) = exp(Q_t(s, a) - V_t(s)).
+
+    pi maximises E[sum_t r(s_t, a_t) - log pi_t(a_t | s_t)] and that maximum is mu0 @ V[0]
+    (Ziebart et al. 2008; 2010). Returns pi (T, S, A) and V (T + 1, S).
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    r = _per_state_action(mdp, reward, "reward")
+    pi = np.zeros((T, mdp.n_states, mdp.n_actions))
+    V = np.zeros((T + 1, mdp.n_states))
+    for t in reversed(range(T)):
+        Q = r + mdp.P @ V[t + 1]
+        V[t] = logsumexp(Q, axis=1)
+        pi[t] = np.exp(Q - V[t][:, None])
+    return pi, V
+
+
+# ---------------------------------------------------------------------------------------------
+# The bounds, and reading a growth rate off a curve
+# ---------------------------------------------------------------------------------------------
+
+
+def bc_bound(T, epsilon):
+    """T^2 epsilon: behaviour cloning's J(pi) - J(pi_expert) <= T^2 epsilon, epsilon the 0-1 loss
+    under d_expert and costs in [0, 1] (Ross & Bagnell 2010, Thm 2.1)."""
+    return np.asarray(T, dtype=float) ** 2 * epsilon
+
+
+def dagger_bound(T, epsilon, u: float = 1.0):
+    """u T epsilon: J(pi) - J(pi*) <= u T epsilon, epsilon the 0-1 loss under the learner's own
+    distribution and u from ``recoverability`` (Ross, Gordon & Bagnell 2011, Thm 3.2, without
+    its O(1) term that vanishes with more DAgger iterations)."""
+    return u * np.asarray(T, dtype=float) * epsilon
+
+
+def fit_exponent(T, J) -> float:
+    """k of the least-squares fit log J = a + k log T: J ~ T^k (k = 2 quadratic, 1 linear)."""
+    T, J = np.asarray(T, dtype=float), np.asarray(J, dtype=float)
+    if T.shape != J.shape or T.ndim != 1 or len(T) < 2:
+        raise ValueError(
+            f"T and J must be 1-D with the same length >= 2, got shapes {T.shape} and {J.shape}"
+        )
+    if np.any(T <= 0) or np.any(J <= 0):
+        raise ValueError("T and J must be > 0 to take logs, got min T "
+                         f"{T.min():.3g} and min J {J.min():.3g}")
+    if np.ptp(T) == 0:
+        raise ValueError("T must take at least two different values")
+    k, _a = np.polyfit(np.log(T), np.log(J), 1)
+    return float(k)

@@ -1,0 +1,167 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from ilcourse.algos import dagger as dg
+from ilcourse.data import Transitions, rollout
+
+
+class Line(gym.Env):
+    """x_{t+1} = x_t + 0.5 a_t on a line; success if |x| < 0.1 at the end. Expert: a = -x."""
+
+    observation_space = gym.spaces.Box(-10, 10, (1,), dtype=np.float64)
+    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x, self.t = self.np_random.uniform(-1, 1, size=1), 0
+        return self.x.copy(), {}
+
+    def step(self, action):
+        self.x = np.clip(self.x + 0.5 * np.clip(action, -1, 1), -10, 10)
+        self.t += 1
+        done = self.t >= 10
+        return self.x.copy(), -float(abs(self.x[0])), False, done, {"is_success": abs(self.x[0]) < 0.1}
+
+
+def expert(obs):
+    return np.clip(-np.asarray(obs, dtype=np.float64), -1, 1)
+
+
+FAST_BC = {"n_epochs": 20, "hidden": (16,), "lr": 1e-2, "val_fraction": 0.0}
+
+
+def test_beta_schedules_give_documented_values():
+    assert [dg.constant_beta(0.3)(n) for n in (1, 5)] == [0.3, 0.3]
+    assert [dg.linear_beta(4)(n) for n in range(1, 7)] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
+    assert [dg.exponential_beta(0.5)(n) for n in range(1, 5)] == [1.0, 0.5, 0.25, 0.125]
+    assert [dg.pure_beta()(n) for n in range(1, 4)] == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), "half", True])
+def test_beta_outside_unit_interval_is_an_error(bad):
+    with pytest.raises(ValueError, match=r"beta must be a number in \[0, 1\], got"):
+        dg.constant_beta(bad)
+    with pytest.raises(ValueError, match=r"beta must be a number in \[0, 1\], got"):
+        dg.MixturePolicy(expert, expert, bad)
+
+
+def test_schedule_returning_bad_beta_names_the_round():
+    with pytest.raises(ValueError, match=r"beta_2 must be a number in \[0, 1\], got 2.0"):
+        dg.dagger(Line(), expert, n_rounds=2, episodes_per_round=1, beta=lambda n: float(n),
+                  bc_kwargs=FAST_BC, eval_episodes=0)
+
+
+def test_with_beta_one_the_rollouts_are_the_experts():
+    learner = lambda obs: np.array([0.7])  # noqa: E731  (a learner that is always wrong)
+    for mixture in ("step", "episode"):
+        pi_mix = dg.MixturePolicy(expert, learner, beta=1.0, mixture=mixture, seed=0)
+        mixed = rollout(Line(), pi_mix, n_episodes=3, seed=5)
+        pure = rollout(Line(), expert, n_episodes=3, seed=5)
+        assert all(np.array_equal(a.acts, b.acts) for a, b in zip(mixed, pure))
+        assert pi_mix.learner_steps == 0
+
+
+def test_mixture_frequencies_per_step_and_per_episode():
+    learner = lambda obs: np.array([0.7])  # noqa: E731
+    per_step = dg.MixturePolicy(expert, learner, beta=0.3, mixture="step", seed=1)
+    rollout(Line(), per_step, n_episodes=100, seed=0)
+    assert abs(per_step.expert_steps / 1000 - 0.3) < 0.05
+    per_episode = dg.MixturePolicy(expert, learner, beta=0.3, mixture="episode", seed=1)
+    trajs = rollout(Line(), per_episode, n_episodes=100, seed=0)
+    whole = [np.all(t.acts == 0.7) or not np.any(t.acts == 0.7) for t in trajs]
+    assert all(whole)  # every episode is entirely one policy's
+    assert abs(per_episode.expert_steps / 1000 - 0.3) < 0.12
+    with pytest.raises(ValueError, match="mixture must be 'step' or 'episode', got 'round'"):
+        dg.MixturePolicy(expert, learner, 0.5, mixture="round")
+
+
+def test_aggregation_keeps_every_labelled_pair():
+    demos = Transitions.from_trajectories(rollout(Line(), expert, 2, seed=99))
+    policy, h = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, beta="linear",
+                          initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2)
+    data = h["data"]
+    assert len(data) == len(demos) + sum(h["new_labels"]) == h["labels"][-1]
+    np.testing.assert_array_equal(data.obs[: len(demos)], demos.obs)  # nothing discarded
+    np.testing.assert_allclose(data.acts, expert(data.obs))  # every label is the expert's
+    assert h["new_labels"] == [20, 20, 20]
+    assert h["beta"] == [1.0, 0.5, 0.0]
+    assert h["learner_steps"][0] == 0 and h["expert_steps"][-1] == 0
+
+
+def test_dagger_beats_bc_on_the_cliff_chain_exactly():
+    """Recoverable cliff: BC never saw the ditch, so it stays there; DAgger labels the ditch."""
+    from ilcourse import theory
+    from ilcourse.envs.tabular import cliff_chain, optimal_expert
+
+    eps = 1e-3
+    J_bc, J_dagger = [], []
+    for T in (25, 50, 100, 200):
+        mdp = cliff_chain(horizon=T, recoverable=True, depth=8)
+        pi_expert = optimal_expert(mdp)
+        _, h_bc = dg.tabular_dagger(mdp, pi_expert, eps, n_rounds=1)
+        _, h = dg.tabular_dagger(mdp, pi_expert, eps, n_rounds=3)
+        J_bc.append(h_bc["J"][-1])
+        J_dagger.append(h["J"][-1])
+        assert h["known_states"][-1] == mdp.n_states > h_bc["known_states"][-1]
+        assert h["J"][-1] <= theory.dagger_bound(T, eps, u=theory.recoverability(mdp)) + 1e-12
+        assert h_bc["J"][0] <= theory.bc_bound(T, eps) + 1e-12
+    assert all(b > 3 * d for b, d in zip(J_bc[1:], J_dagger[1:]))
+    T = np.array([25, 50, 100, 200])
+    assert theory.fit_exponent(T, J_bc) > 1.8
+    assert theory.fit_exponent(T, J_dagger) < 1.25
+
+
+def test_dagger_argument_errors():
+    with pytest.raises(ValueError, match="n_rounds must be a positive int, got 0"):
+        dg.dagger(Line(), expert, n_rounds=0)
+    with pytest.raises(ValueError, match="episodes_per_round must be a positive int, got -1"):
+        dg.dagger(Line(), expert, episodes_per_round=-1)
+    with pytest.raises(ValueError, match="beta must be one of"):
+        dg.dagger(Line(), expert, beta="cosine")
+    with pytest.raises(ValueError, match="beta_1 must be 1 when initial_data is None"):
+        dg.dagger(Line(), expert, beta=0.5, n_rounds=1, eval_episodes=0)
+    with pytest.raises(ValueError, match="n_decay must be a positive int, got 0"):
+        dg.linear_beta(0)
+
+
+def test_simulated_human_gate_delay_and_hand_back():
+    human = dg.SimulatedHuman(expert, threshold=0.5, release=0.1, release_steps=2, delay=1)
+    obs = np.array([0.0])  # expert says 0
+    assert human.gate(obs, np.array([1.0])) is False  # alarm, but the operator reacts one step late
+    assert human.gate(obs, np.array([1.0])) is True
+    assert human.gate(obs, np.array([0.05])) is True  # calm 1
+    assert human.gate(obs, np.array([0.05])) is False  # calm 2: hand back
+    with pytest.raises(ValueError, match="threshold must be a positive number, got 0"):
+        dg.SimulatedHuman(expert, threshold=0)
+    with pytest.raises(ValueError, match="delay must be an int >= 0, got -1"):
+        dg.SimulatedHuman(expert, delay=-1)
+    with pytest.raises(ValueError, match="noise must be a number >= 0, got -0.5"):
+        dg.SimulatedHuman(expert, noise=-0.5)
+
+
+def test_hg_dagger_adds_only_intervention_segments():
+    demos = Transitions.from_trajectories(rollout(Line(), expert, 1, seed=7))
+    human = dg.SimulatedHuman(expert, threshold=0.2, release_steps=1)
+
+    def learner(obs):  # right near the goal, wrong (pushes right) far from it
+        return expert(obs) if abs(obs[0]) < 0.5 else np.array([1.0])
+
+    trajs, masks = dg.hg_rollout(Line(), learner, human, n_episodes=6, seed=0)
+    for t, m in zip(trajs, masks):
+        # the human's steps carry the expert's action; the learner's are the learner's own
+        np.testing.assert_allclose(t.acts[m], expert(t.obs[:-1][m]))
+        np.testing.assert_allclose(t.acts[~m], [learner(s) for s in t.obs[:-1][~m]])
+    all_steps = np.concatenate(masks)
+    assert all_steps.any() and not all_steps.all()  # the human stepped in, then handed back
+
+    policy, h = dg.hg_dagger(Line(), human, demos, n_rounds=2, episodes_per_round=2,
+                             bc_kwargs=FAST_BC, eval_episodes=2)
+    data = h["data"]
+    assert len(data) == len(demos) + sum(h["new_labels"])
+    np.testing.assert_allclose(data.acts, expert(data.obs))  # only human (expert) labels added
+    assert all(0 <= f <= 1 for f in h["human_fraction"])
+    with pytest.raises(TypeError, match="human must be a SimulatedHuman, got function"):
+        dg.hg_dagger(Line(), expert, demos)
+    with pytest.raises(ValueError, match="initial_data must be non-empty Transitions"):
+        dg.hg_dagger(Line(), human, None)

@@ -1,0 +1,284 @@
+"""ilcourse.theory checked against brute-force enumeration of every trajectory of tiny MDPs."""
+
+import itertools
+import time
+
+import numpy as np
+import pytest
+
+from ilcourse import theory as th
+from ilcourse.envs.tabular import (
+    TabularMDP,
+    cliff_chain,
+    imitate_with_error,
+    optimal_expert,
+    self_correcting_chain,
+)
+
+S, A, T = 3, 2, 3
+
+
+def random_mdp(seed, S=S, A=A, horizon=T, deterministic=False):
+    rng = np.random.default_rng(seed)
+    if deterministic:
+        P = np.eye(S)[rng.integers(S, size=(S, A))]
+    else:
+        P = rng.dirichlet(np.ones(S), size=(S, A))
+        P[0, 0] = np.eye(S)[2]  # some exact zeros, as in real tasks
+    return TabularMDP(P, rng.random((S, A)), rng.dirichlet(np.ones(S)), horizon,
+                      features=rng.normal(size=(S, 2)))
+
+
+def random_policy(seed, time_dependent, S=S, A=A, horizon=T):
+    rng = np.random.default_rng(seed)
+    return rng.dirichlet(np.ones(A), size=(horizon, S) if time_dependent else S)
+
+
+def trajectories(mdp, pi, horizon):
+    """Every trajectory (s_0, a_0, ..., s_{T-1}, a_{T-1}) as arrays states (N, T), actions (N, T)
+    and its probability (N,) under pi, multiplied out term by term."""
+    pi = pi if pi.ndim == 3 else np.broadcast_to(pi, (horizon, *pi.shape))
+    states, actions, probs = [], [], []
+    for ss in itertools.product(range(mdp.n_states), repeat=horizon):
+        for aa in itertools.product(range(mdp.n_actions), repeat=horizon):
+            p = mdp.mu0[ss[0]]
+            for t in range(horizon):
+                p *= pi[t, ss[t], aa[t]]
+                if t + 1 < horizon:
+                    p *= mdp.P[ss[t], aa[t], ss[t + 1]]
+            states.append(ss)
+            actions.append(aa)
+            probs.append(p)
+    return np.array(states), np.array(actions), np.array(probs)
+
+
+@pytest.mark.parametrize("time_dependent", [False, True])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_distributions_cost_and_features_match_enumeration(seed, time_dependent):
+    mdp, pi = random_mdp(seed), random_policy(seed + 10, time_dependent)
+    states, actions, p = trajectories(mdp, pi, T)
+    assert p.sum() == pytest.approx(1.0)
+    d_brute = np.stack([np.bincount(states[:, t], weights=p, minlength=S) for t in range(T)])
+    np.testing.assert_allclose(th.state_distributions(mdp, pi, T), d_brute, atol=1e-12)
+    np.testing.assert_allclose(th.average_visitation(mdp, pi, T), d_brute.mean(0), atol=1e-12)
+    J_brute = np.sum(p * mdp.cost[states, actions].sum(1))
+    assert th.evaluate(mdp, pi, T) == pytest.approx(J_brute, abs=1e-12)
+    reward = np.array([1.0, -2.0, 0.5])
+    assert th.expected_return(mdp, pi, T, reward=reward) == pytest.approx(
+        np.sum(p * reward[states].sum(1)), abs=1e-12)
+    assert th.expected_return(mdp, pi, T) == pytest.approx(-J_brute, abs=1e-12)
+    np.testing.assert_allclose(th.feature_expectations(mdp, pi, T),
+                               np.einsum("n,ntk->k", p, mdp.features[states]), atol=1e-12)
+
+
+@pytest.mark.parametrize("under", ["expert", "learner"])
+def test_per_step_error_matches_enumeration(under):
+    mdp, pi = random_mdp(2), random_policy(3, time_dependent=True)
+    a_expert = np.array([[0, 1, 1], [1, 1, 0], [0, 0, 1]])  # time-dependent expert a*_t(s)
+    pi_expert = np.eye(A)[a_expert]
+    states, _, p = trajectories(mdp, pi_expert if under == "expert" else pi, T)
+    t = np.arange(T)
+    # 0-1 loss at (t, s_t): the probability that pi does not play the expert's action.
+    loss = 1.0 - pi[t, states, a_expert[t, states]]
+    eps_brute = np.sum(p * loss.mean(1))
+    assert th.per_step_error(mdp, pi, pi_expert, T, under=under) == pytest.approx(eps_brute)
+    assert th.per_step_error(mdp, pi_expert, pi_expert, T, under=under) == 0.0
+
+
+def test_optimal_policy_beats_every_deterministic_policy():
+    mdp = random_mdp(4)
+    pi_star, V = th.optimal_policy(mdp, T)
+    # All A^(S*T) = 512 deterministic time-dependent policies, scored by enumeration.
+    states, actions, _ = trajectories(mdp, np.full((S, A), 1 / A), T)
+    costs = mdp.cost[states, actions].sum(1)
+    best = np.inf
+    for choice in itertools.product(range(A), repeat=S * T):
+        pi = np.eye(A)[np.reshape(choice, (T, S))]
+        t = np.arange(T)
+        p = mdp.mu0[states[:, 0]] * np.prod(pi[t, states, actions], axis=1) * np.prod(
+            mdp.P[states[:, :-1], actions[:, :-1], states[:, 1:]], axis=1)
+        best = min(best, np.sum(p * costs))
+    assert mdp.mu0 @ V[0] == pytest.approx(best, abs=1e-12)
+    assert th.evaluate(mdp, pi_star, T) == pytest.approx(best, abs=1e-12)
+    np.testing.assert_array_equal(V[T], 0.0)
+    assert pi_star.shape == (T, S, A) and set(np.unique(pi_star)) == {0.0, 1.0}
+
+
+def test_optimal_policy_breaks_ties_towards_lowest_action():
+    mdp = cliff_chain(horizon=5)  # at the last step every action costs 0 on the track
+    pi_star, _ = th.optimal_policy(mdp)
+    np.testing.assert_array_equal(pi_star[:, 0], [[1, 0]] * 5)
+
+
+def test_soft_backup_is_logsumexp_over_action_sequences_for_deterministic_dynamics():
+    mdp = random_mdp(5, deterministic=True)
+    reward = np.random.default_rng(0).normal(size=(S, A))
+    pi, V = th.soft_optimal_policy(mdp, reward, T)
+    np.testing.assert_allclose(pi.sum(-1), 1.0)
+    for s0 in range(S):
+        totals = []
+        for aa in itertools.product(range(A), repeat=T):
+            s, total = s0, 0.0
+            for a in aa:
+                total += reward[s, a]
+                s = int(np.argmax(mdp.P[s, a]))
+            totals.append(total)
+        assert V[0, s0] == pytest.approx(np.log(np.sum(np.exp(totals))))
+
+
+def soft_objective(mdp, pi, reward):
+    """E[sum_t r(s_t, a_t) - log pi_t(a_t | s_t)] by enumeration."""
+    states, actions, p = trajectories(mdp, pi, T)
+    t = np.arange(T)
+    per_step = reward[states, actions] - np.log(pi[t, states, actions])
+    return np.sum(p * per_step.sum(1))
+
+
+def test_soft_policy_maximises_entropy_regularised_return():
+    mdp = random_mdp(6)
+    reward = np.random.default_rng(1).normal(size=(S, A))
+    pi, V = th.soft_optimal_policy(mdp, reward, T)
+    best = soft_objective(mdp, pi, reward)
+    assert best == pytest.approx(mdp.mu0 @ V[0])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        other = pi * rng.uniform(0.5, 1.5, size=pi.shape)
+        other /= other.sum(-1, keepdims=True)
+        assert soft_objective(mdp, other, reward) < best
+
+
+def test_soft_backup_is_stable_for_large_rewards_and_takes_state_rewards():
+    mdp = random_mdp(7)
+    pi, V = th.soft_optimal_policy(mdp, 1000.0 * np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]))
+    assert np.all(np.isfinite(pi)) and np.all(np.isfinite(V))
+    np.testing.assert_allclose(pi.sum(-1), 1.0)
+    # Rewards 1000 apart: the soft policy is the hard one in states 0 and 1.
+    np.testing.assert_allclose(pi[0, 0], [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(pi[0, 1], [0.0, 1.0], atol=1e-12)
+    # A state reward (S,) is the same for every action: the last step is uniform.
+    pi_s, _ = th.soft_optimal_policy(mdp, np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_allclose(pi_s[-1], 0.5)
+
+
+def test_total_variation():
+    assert th.total_variation([1.0, 0.0], [0.0, 1.0]) == 1.0
+    assert th.total_variation([0.5, 0.5, 0.0], [0.25, 0.25, 0.5]) == 0.5
+    np.testing.assert_allclose(th.total_variation([[1, 0], [0.5, 0.5]], [[1, 0], [1, 0]]),
+                               [0.0, 0.5])
+    with pytest.raises(ValueError, match=r"same shape.*got \(2,\) and \(3,\)"):
+        th.total_variation([1, 0], [1, 0, 0])
+
+
+def test_bounds_hold_on_random_mdps():
+    """Ross & Bagnell 2010 Thm 2.1 and the u T epsilon bound, for arbitrary learners."""
+    for seed in range(30):
+        mdp = random_mdp(seed, S=4, A=3, horizon=8)
+        pi_star, _ = th.optimal_policy(mdp)
+        pi = random_policy(seed, time_dependent=bool(seed % 2), S=4, A=3, horizon=8)
+        pi = 0.8 * pi_star + 0.2 * pi  # a learner that is right most of the time
+        gap = th.evaluate(mdp, pi) - th.evaluate(mdp, pi_star)
+        eps_e = th.per_step_error(mdp, pi, pi_star)
+        eps_l = th.per_step_error(mdp, pi, pi_star, under="learner")
+        assert 0 <= gap <= th.bc_bound(8, eps_e) + 1e-12
+        assert gap <= th.dagger_bound(8, eps_l, th.recoverability(mdp)) + 1e-12
+
+
+def test_bound_helpers_and_fit_exponent():
+    assert th.bc_bound(10, 0.01) == pytest.approx(1.0)
+    np.testing.assert_allclose(th.dagger_bound([10, 20], 0.01, u=3.0), [0.3, 0.6])
+    Ts = np.array([10, 20, 50, 100])
+    assert th.fit_exponent(Ts, 3.0 * Ts**2) == pytest.approx(2.0)
+    assert th.fit_exponent(Ts, 0.5 * Ts) == pytest.approx(1.0)
+    with pytest.raises(ValueError, match=r"T and J must be > 0"):
+        th.fit_exponent(Ts, [1.0, 0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match=r"same length >= 2, got shapes \(4,\) and \(3,\)"):
+        th.fit_exponent(Ts, [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match=r"at least two different values"):
+        th.fit_exponent([5, 5], [1.0, 2.0])
+
+
+def test_recoverability_of_the_chains():
+    assert th.recoverability(cliff_chain(horizon=50)) == 49.0  # fall at t=0: 49 steps down
+    assert th.recoverability(cliff_chain(horizon=50, recoverable=True, depth=6)) == 6.0
+    assert th.recoverability(self_correcting_chain(p_return=0.25)) == pytest.approx(4.0)
+
+
+EPSILON = 1e-3
+HORIZONS = np.arange(10, 201, 10)
+
+
+def curve(mdp, known_states):
+    pi_expert = optimal_expert(mdp)
+    pi = imitate_with_error(mdp, pi_expert, EPSILON, known_states)
+    return np.array([th.evaluate(mdp, pi, int(T)) for T in HORIZONS])
+
+
+def test_cliff_chain_is_quadratic_and_self_correcting_chain_is_linear():
+    start = time.perf_counter()
+    cliff, selfc = cliff_chain(), self_correcting_chain()
+    J_cliff = curve(cliff, [0])
+    J_self = curve(selfc, [0, 1])
+    elapsed = time.perf_counter() - start
+    # Exact: the learner is still on the track at t with probability (1 - eps)^t.
+    np.testing.assert_allclose(
+        J_cliff, [np.sum(1 - (1 - EPSILON) ** np.arange(T)) for T in HORIZONS], rtol=1e-12)
+    ratio = J_cliff / th.bc_bound(HORIZONS, EPSILON)
+    assert np.all((ratio > 0.44) & (ratio < 0.5)), ratio  # ~ T^2 eps / 2: tight up to 1/2
+    assert th.fit_exponent(HORIZONS, J_cliff) == pytest.approx(2.0, abs=0.05)
+    # Each mistake costs 1 / p_return = 2 steps off the track: J ~ 2 eps T (once the first
+    # couple of steps, where no mistake has had time to cost anything, are amortised).
+    ratio = J_self / (2 * EPSILON * HORIZONS)
+    assert np.all((ratio[HORIZONS >= 50] > 0.95) & (ratio[HORIZONS >= 50] < 1.0)), ratio
+    assert th.fit_exponent(HORIZONS, J_self) == pytest.approx(1.0, abs=0.1)
+    assert elapsed < 1.0
+
+
+def test_recoverable_cliff_bc_stays_down_dagger_climbs_out():
+    mdp = cliff_chain(recoverable=True)
+    pi_expert = optimal_expert(mdp)
+    known_bc = th.visited_states(mdp, pi_expert)
+    np.testing.assert_array_equal(known_bc, [0])  # the expert never shows a ditch state
+    J_bc = curve(mdp, known_bc)
+    J_dagger = curve(mdp, np.arange(mdp.n_states))
+    assert th.fit_exponent(HORIZONS, J_bc) > 1.9
+    assert th.fit_exponent(HORIZONS, J_dagger) < 1.2
+    assert np.all(J_dagger[HORIZONS >= 50] * 3 < J_bc[HORIZONS >= 50])
+    assert J_bc[-1] > 10 * J_dagger[-1]  # T = 200: 16.7 vs 1.56
+    # DAgger's learner errs with prob. eps on its own states, and the u T eps bound holds.
+    pi_dagger = imitate_with_error(mdp, pi_expert, EPSILON, np.arange(mdp.n_states))
+    eps_own = th.per_step_error(mdp, pi_dagger, pi_expert, 200, under="learner")
+    assert eps_own == pytest.approx(EPSILON)
+    assert J_dagger[-1] <= th.dagger_bound(200, eps_own, th.recoverability(mdp, 200))
+
+
+def test_input_errors():
+    mdp = random_mdp(0)
+    good = np.full((S, A), 0.5)
+    with pytest.raises(TypeError, match="mdp must be a TabularMDP, got str"):
+        th.evaluate("cliff", good)
+    with pytest.raises(ValueError, match=r"pi must have shape \(S, A\) = \(3, 2\) or "
+                       r"\(T, S, A\) = \(3, 3, 2\), got shape \(2, 2\)"):
+        th.evaluate(mdp, np.full((2, 2), 0.5))
+    with pytest.raises(ValueError, match="pi must hold probabilities"):
+        th.state_distributions(mdp, np.full((S, A), 0.4))
+    with pytest.raises(TypeError, match=r"horizon must be an int, got float \(2.0\)"):
+        th.evaluate(mdp, good, 2.0)
+    with pytest.raises(ValueError, match="horizon must be >= 1, got 0"):
+        th.evaluate(mdp, good, 0)
+    with pytest.raises(ValueError, match="pi_expert must be deterministic"):
+        th.per_step_error(mdp, good, good)
+    with pytest.raises(ValueError, match=r"pi_expert must have shape"):
+        th.per_step_error(mdp, good, np.eye(2))
+    with pytest.raises(ValueError, match="under must be 'expert' or 'learner', got 'both'"):
+        th.per_step_error(mdp, good, np.eye(A)[[0, 0, 0]], under="both")
+    with pytest.raises(ValueError, match=r"cost must be finite with shape \(S,\) = \(3,\)"):
+        th.evaluate(mdp, good, cost=np.zeros(4))
+    with pytest.raises(ValueError, match=r"reward must be finite with shape"):
+        th.soft_optimal_policy(mdp, np.zeros((S, A + 1)))
+
+
+def test_objects_with_a_probs_table_are_policies():
+    from ilcourse.policies import TabularPolicy
+
+    mdp, pi = random_mdp(8), random_policy(9, time_dependent=False)
+    assert th.evaluate(mdp, TabularPolicy(pi)) == th.evaluate(mdp, pi)
