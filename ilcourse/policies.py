@@ -10,6 +10,7 @@ policy                 output                      behaviour-cloning loss
 DeterministicPolicy    a = mu_theta(s)             MSE: E ||a - mu_theta(s)||^2
 GaussianPolicy         N(mu_theta(s), sigma^2)     NLL: -E log N(a; mu_theta(s), sigma^2)
 CategoricalPolicy      softmax(logits_theta(s))    cross-entropy: -E log pi_theta(a | s)
+GaussianMixturePolicy  sum_k w_k N(mu_k, sigma_k)  mixture NLL (keeps several modes)
 =====================  ==========================  =======================================
 
 MSE is the Gaussian NLL with a fixed sigma, up to a constant and a factor 1 / (2 sigma^2).
@@ -145,6 +146,57 @@ class GaussianPolicy(MLPPolicy):
             a = dist.mean
         else:
             a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self._generator)
+        a = a.numpy()
+        return a[0] if single else a
+
+
+class GaussianMixturePolicy(MLPPolicy):
+    """pi_theta(a | s) = sum_k w_k(s) N(a; mu_k(s), diag(sigma_k(s)^2)): a mixture density network.
+
+    Behaviour cloning with MSE averages the modes of multimodal demonstrations (half the experts go
+    left of an obstacle, half right: the mean goes straight into it). A mixture keeps both modes;
+    ``act`` plays the mean of the most probable component, so it commits to one side.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, n_components: int = 2, hidden=(64, 64),
+                 seed: int = 0):
+        self.act_dim = _check_positive_int("act_dim", act_dim)
+        self.n_components = _check_positive_int("n_components", n_components)
+        K, d = self.n_components, self.act_dim
+        # one head: K mixture logits, K * d means, K * d log-stds
+        super().__init__(obs_dim, K + 2 * K * d, hidden, seed)
+        # Start the components apart (means spread over [-1, 1], the course's action range) and
+        # narrow: from identical starts all components learn the same average and the mixture
+        # collapses onto the MSE solution it exists to avoid.
+        with torch.no_grad():
+            bias = self.net[-1].bias
+            bias[K : K + K * d] = torch.linspace(-1.0, 1.0, K).repeat_interleave(d) if K > 1 else 0.0
+            bias[K + K * d :] = math.log(0.3)
+
+    def forward(self, obs: torch.Tensor):
+        K, d = self.n_components, self.act_dim
+        out = self.net(self.normalize(obs))
+        logits = out[:, :K]
+        mu = out[:, K : K + K * d].reshape(-1, K, d)
+        log_std = out[:, K + K * d :].reshape(-1, K, d).clamp(-5.0, 2.0)  # keep sigma sane
+        components = torch.distributions.Independent(torch.distributions.Normal(mu, log_std.exp()), 1)
+        return torch.distributions.MixtureSameFamily(
+            torch.distributions.Categorical(logits=logits), components)
+
+    def loss(self, obs: torch.Tensor, acts: torch.Tensor) -> torch.Tensor:
+        """L(theta) = -E_{(s,a) ~ D} log sum_k w_k(s) N(a; mu_k(s), sigma_k(s)^2)."""
+        return -self.forward(obs).log_prob(acts).mean()
+
+    @torch.no_grad()
+    def act(self, obs, deterministic: bool = True) -> np.ndarray:
+        x, single = self._obs_tensor(obs)
+        dist = self.forward(x)
+        if deterministic:  # the most probable component's mean: commit to one mode
+            k = dist.mixture_distribution.probs.argmax(-1)
+            a = dist.component_distribution.mean[torch.arange(len(k)), k]
+        else:
+            torch.manual_seed(int(torch.randint(0, 2**31 - 1, (1,), generator=self._generator)))
+            a = dist.sample()
         a = a.numpy()
         return a[0] if single else a
 

@@ -76,7 +76,7 @@ def test_bc_early_stopping_stops_and_warm_start_continues():
 @pytest.mark.parametrize(
     "kwargs, error, match",
     [
-        ({"loss": "l1"}, ValueError, r"loss must be one of \('mse', 'nll', 'ce'\), got 'l1'"),
+        ({"loss": "l1"}, ValueError, r"loss must be one of \('mse', 'nll', 'ce', 'gmm'\), got 'l1'"),
         ({"n_epochs": 0}, ValueError, "n_epochs must be a positive int, got 0"),
         ({"batch_size": 2.5}, ValueError, "batch_size must be a positive int, got 2.5"),
         ({"lr": -1.0}, ValueError, "lr must be a positive number, got -1.0"),
@@ -99,3 +99,19 @@ def test_bc_data_errors():
         bc.train(bad)
     with pytest.raises(ValueError, match=r"loss='mse' needs obs of shape \(N, obs_dim\)"):
         bc.train(Transitions(np.zeros((4, 2)), np.zeros(4)))
+
+
+def test_bc_gmm_keeps_both_modes_where_mse_averages():
+    """Half the demonstrations go left (a = -1), half right (a = +1), from the same states."""
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, size=(2000, 2))
+    side = rng.integers(0, 2, size=2000) * 2 - 1
+    acts = np.stack([side * 1.0, 0.5 * np.ones(2000)], axis=1) + 0.05 * rng.normal(size=(2000, 2))
+    D = Transitions(obs, acts)
+    mse_policy, _ = bc.train(D, loss="mse", n_epochs=30, lr=3e-3, seed=0)
+    gmm_policy, _ = bc.train(D, loss="gmm", n_epochs=60, lr=3e-3, seed=0)
+    test = rng.uniform(-1, 1, size=(200, 2))
+    assert np.mean(np.abs(mse_policy(test)[:, 0])) < 0.2  # the average of left and right: straight
+    assert np.mean(np.abs(gmm_policy(test)[:, 0])) > 0.8  # commits to one of the modes
+    samples = np.array([gmm_policy.act(test[0], deterministic=False)[0] for _ in range(100)])
+    assert 0.2 < np.mean(samples > 0) < 0.8  # and samples both

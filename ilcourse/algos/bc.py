@@ -9,6 +9,7 @@ with the loss that fits the action space:
 - ``"mse"``  (continuous):  ||a - pi_theta(s)||^2             -> DeterministicPolicy
 - ``"nll"``  (continuous):  -log N(a; mu_theta(s), sigma^2)   -> GaussianPolicy
 - ``"ce"``   (discrete):    -log pi_theta(a | s)              -> CategoricalPolicy
+- ``"gmm"``  (continuous, multimodal): mixture NLL         -> GaussianMixturePolicy
 
 Pseudocode (the function below follows it line by line)::
 
@@ -27,13 +28,18 @@ import torch
 from tqdm.auto import tqdm
 
 from ilcourse.data import Transitions
-from ilcourse.policies import CategoricalPolicy, DeterministicPolicy, GaussianPolicy
+from ilcourse.policies import (
+    CategoricalPolicy,
+    DeterministicPolicy,
+    GaussianMixturePolicy,
+    GaussianPolicy,
+)
 
-LOSSES = ("mse", "nll", "ce")
+LOSSES = ("mse", "nll", "ce", "gmm")
 
 
 def make_policy(transitions: Transitions, loss: str, hidden=(64, 64), seed: int = 0,
-                n_actions: int | None = None, n_states: int | None = None):
+                n_actions: int | None = None, n_states: int | None = None, n_components: int = 2):
     """The policy class that each loss trains, sized from the data."""
     obs, acts = transitions.obs, transitions.acts
     if loss == "ce":
@@ -49,6 +55,8 @@ def make_policy(transitions: Transitions, loss: str, hidden=(64, 64), seed: int 
             f"loss={loss!r} needs obs of shape (N, obs_dim) and acts of shape (N, act_dim), "
             f"got obs {obs.shape} and acts {acts.shape}"
         )
+    if loss == "gmm":
+        return GaussianMixturePolicy(obs.shape[1], acts.shape[1], n_components, hidden, seed)
     cls = DeterministicPolicy if loss == "mse" else GaussianPolicy
     return cls(obs.shape[1], acts.shape[1], hidden, seed)
 
@@ -94,6 +102,7 @@ def train(
     patience: int = 20,
     n_actions: int | None = None,
     n_states: int | None = None,
+    n_components: int = 2,
     seed: int = 0,
     verbose: bool = False,
 ):
@@ -102,7 +111,8 @@ def train(
     Args:
         transitions: D, the (s, a) pairs (obs (N, obs_dim) or integer states (N,); acts
             (N, act_dim) for ``mse``/``nll``, integer actions (N,) for ``ce``).
-        loss: ``"mse"``, ``"nll"`` or ``"ce"`` (see the module docstring).
+        loss: ``"mse"``, ``"nll"``, ``"ce"`` or ``"gmm"`` (see the module docstring);
+            ``n_components`` sets the number of mixture components for ``"gmm"``.
         policy: a policy to keep training (DAgger's warm start); by default a new one of
             the class the loss trains, with ``hidden`` layer sizes.
         n_epochs, batch_size, lr, weight_decay: the optimiser's settings (Adam; weight decay
@@ -119,7 +129,7 @@ def train(
     _check_args(transitions, loss, n_epochs, batch_size, lr, weight_decay, val_fraction, patience)
     torch.manual_seed(seed)
     if policy is None:
-        policy = make_policy(transitions, loss, hidden, seed, n_actions, n_states)
+        policy = make_policy(transitions, loss, hidden, seed, n_actions, n_states, n_components)
     train_set, val_set = transitions.split(val_fraction, seed=seed)
     if len(train_set) == 0:
         train_set, val_set = transitions, transitions[[]]
