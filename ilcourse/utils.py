@@ -2,9 +2,30 @@
 
 from __future__ import annotations
 
+import ctypes.util
+import os
 import random
+import sys
 
 import numpy as np
+
+
+def choose_mujoco_gl() -> None:
+    """Pick a headless OpenGL backend for MuJoCo before it is imported (Linux only).
+
+    MuJoCo reads MUJOCO_GL once, when it is first imported, so this runs in
+    ``ilcourse/__init__.py`` before anything can import mujoco. EGL renders without a display
+    (Mesa's software EGL works on a CPU laptop); OSMesa is the fallback
+    (Debian: ``apt-get install libosmesa6``). If neither library exists we leave the
+    variable alone: importing and stepping still work, only ``render()`` fails.
+    A value the user has set always wins.
+    """
+    if "MUJOCO_GL" in os.environ or not sys.platform.startswith("linux"):
+        return
+    if ctypes.util.find_library("EGL"):
+        os.environ["MUJOCO_GL"] = "egl"
+    elif ctypes.util.find_library("OSMesa"):
+        os.environ["MUJOCO_GL"] = "osmesa"
 
 
 def seed_everything(seed: int) -> np.random.Generator:

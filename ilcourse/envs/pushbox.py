@@ -1,0 +1,402 @@
+"""PushBox: a disk pushes a square box to a goal, top-down 2D, simulated with pymunk.
+
+The task the course uses to watch small action errors compound: a push that is a little
+off-centre rotates the box and sends it sideways, so a policy that copies the expert only
+approximately drifts into states the expert never showed it (covariate shift).
+
+World (units are arena units, y points UP, the arena is the square [-1, 1] x [-1, 1]):
+
+- the agent is a disk of radius ``agent_radius``, velocity-controlled: the action ``a`` in
+  [-1, 1]^2 is the commanded velocity ``max_speed * a`` (out-of-range components are CLIPPED
+  to [-1, 1]; wrong shape, NaN or inf raise ValueError);
+- the box is a square of side ``box_size``; its friction against the floor is a pivot joint
+  and a gear joint to the static floor with bounded force (pymunk's "tank" example), so the
+  box stops as soon as nobody pushes it;
+- the box starts in the left half (x in [-0.65, -0.35]) and the goal lies in the right half
+  (x in [0.35, 0.65]); both y in [-0.35, 0.35]; the box angle is uniform;
+- ``obstacle=True`` puts a static disk (radius ``obstacle_radius``) between box and goal (at
+  the midpoint, jittered by up to 0.03 across the line), so the box must go round one side;
+- ``blocked_side='left'`` (or ``'right'``) also adds a wall from the obstacle to the arena
+  edge on that side (left = counter-clockwise of the direction obstacle -> goal), so only
+  the other side is open. The wall is ``blocked_wall(obstacle_xy, goal_xy, side)``.
+
+Episode: ``reset(seed=s)`` draws the layout from ``s`` (same seed, same observation, bit for
+bit). The reward is ``r_t = -||box_{t+1} - goal||`` (minus the distance left after the step).
+The episode TERMINATES on success, when the box centre is within ``goal_tolerance`` of the
+goal (``info['is_success']``, set on every step), and is TRUNCATED after ``horizon`` steps.
+
+Observation (float32, 13 numbers; ``PushBoxEnv.OBS_LAYOUT`` maps names to slices):
+
+    agent_xy (2) | agent_vel (2, in units of max_speed) | box_xy (2) | box_rot (cos, sin) (2)
+    | goal_xy (2) | obstacle_xy (2, zeros without obstacle) | obstacle_flag (1, 1.0 or 0.0)
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+
+SIDES = ("left", "right")
+
+
+def blocked_wall(obstacle_xy, goal_xy, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """The blocking wall's segment (start, end): from the obstacle centre to the arena edge,
+    on ``side`` of the direction obstacle -> goal. A pure function of the observation, so a
+    replay can redraw the wall from ``obs`` alone."""
+    obstacle_xy = np.asarray(obstacle_xy, dtype=np.float64)
+    u = np.asarray(goal_xy, dtype=np.float64) - obstacle_xy
+    u /= np.linalg.norm(u)
+    n = np.array([-u[1], u[0]]) * (1.0 if side == "left" else -1.0)
+    # Distance along n to the arena edge |x| = 1 or |y| = 1, whichever comes first.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.min(np.where(n != 0, (np.sign(n) - obstacle_xy) / n, np.inf))
+    return obstacle_xy.copy(), obstacle_xy + t * n
+
+
+class PushBoxEnv(gym.Env):
+    """Push a box to a goal with a velocity-controlled disk (see the module docstring).
+
+    Args:
+        horizon: steps before truncation (T in the lecture), default 200.
+        obstacle: put an obstacle between box and goal.
+        blocked_side: None, 'left' or 'right'; adds a wall on that side of the obstacle
+            (needs ``obstacle=True``).
+        render_mode: None or 'rgb_array' (a ``render_size`` x ``render_size`` uint8 image).
+        render_size: image side in pixels.
+
+    Attributes read by the expert and the 3D replay: the geometry constants below
+    (``arena_bounds``, ``agent_radius``, ``box_size``, ``obstacle_radius``, ``wall_radius``,
+    ``goal_tolerance``) and, for the current episode, ``goal``, ``obstacle_xy`` (None without
+    obstacle) and ``wall`` (the blocking wall's (start, end), or None).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    OBS_LAYOUT = {
+        "agent_xy": slice(0, 2),
+        "agent_vel": slice(2, 4),
+        "box_xy": slice(4, 6),
+        "box_rot": slice(6, 8),
+        "goal_xy": slice(8, 10),
+        "obstacle_xy": slice(10, 12),
+        "obstacle_flag": slice(12, 13),
+    }
+    OBS_DIM = 13
+
+    # Geometry (arena units) and physics constants; the 3D replay and the expert read these.
+    arena_bounds = (-1.0, 1.0)  # both x and y
+    agent_radius = 0.04
+    box_size = 0.14  # side of the square
+    obstacle_radius = 0.08
+    wall_radius = 0.01  # half-thickness of the blocking wall
+    goal_tolerance = 0.05
+    max_speed = 0.5  # arena units per second at |action| = 1
+    dt = 0.1  # seconds per env step
+    substeps = 5  # physics steps per env step
+    agent_mass = 10.0  # heavy, so the commanded velocity wins against the box
+    box_mass = 0.5
+    floor_force = 2.0  # max friction force of the floor on the box
+    floor_torque = 0.05  # max friction torque of the floor on the box
+
+    def __init__(
+        self,
+        horizon: int = 200,
+        obstacle: bool = False,
+        blocked_side: str | None = None,
+        render_mode: str | None = None,
+        render_size: int = 128,
+    ):
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
+            raise TypeError(f"horizon must be an int, got {type(horizon).__name__}")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        if blocked_side not in (None, *SIDES):
+            raise ValueError(f"blocked_side must be None, 'left' or 'right', got {blocked_side!r}")
+        if blocked_side is not None and not obstacle:
+            raise ValueError(f"blocked_side={blocked_side!r} needs obstacle=True, got False")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.horizon = int(horizon)
+        self.obstacle = bool(obstacle)
+        self.blocked_side = blocked_side
+        self.render_mode = render_mode
+        self.render_size = int(render_size)
+
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        high = np.ones(self.OBS_DIM, dtype=np.float32)
+        high[self.OBS_LAYOUT["agent_vel"]] = 2.0  # a shove can briefly exceed max_speed
+        self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
+        self.space = None  # built by reset()
+
+    # ------------------------------------------------------------------ physics set-up
+    def _build_space(self, agent_xy, box_xy, box_angle, goal_xy, obstacle_xy):
+        """A fresh pymunk space per episode: no contact cache survives a reset, which is what
+        makes ``reset(seed=s)`` reproduce an episode exactly."""
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)  # top-down: the floor is the xy plane
+        space.collision_slop = 0.001  # the default (0.1) is for pixel units, ours are ~1
+
+        lo, hi = self.arena_bounds
+        w = self.wall_radius
+        corners = [(lo - w, lo - w), (hi + w, lo - w), (hi + w, hi + w), (lo - w, hi + w)]
+        for i in range(4):
+            edge = pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], w)
+            edge.friction = 0.5
+            space.add(edge)
+        self.wall = None
+        if obstacle_xy is not None:
+            disk = pymunk.Circle(space.static_body, self.obstacle_radius, tuple(obstacle_xy))
+            disk.friction = 0.5
+            space.add(disk)
+            if self.blocked_side is not None:
+                self.wall = blocked_wall(obstacle_xy, goal_xy, self.blocked_side)
+                seg = pymunk.Segment(space.static_body, tuple(self.wall[0]), tuple(self.wall[1]), w)
+                seg.friction = 0.5
+                space.add(seg)
+
+        # Infinite moment: the disk does not spin, so contact friction drags the box sideways.
+        self.agent = pymunk.Body(self.agent_mass, math.inf)
+        self.agent.position = tuple(agent_xy)
+        agent_shape = pymunk.Circle(self.agent, self.agent_radius)
+        agent_shape.friction = 0.8
+        space.add(self.agent, agent_shape)
+
+        s = self.box_size
+        self.box = pymunk.Body(self.box_mass, pymunk.moment_for_box(self.box_mass, (s, s)))
+        self.box.position = tuple(box_xy)
+        self.box.angle = float(box_angle)
+        box_shape = pymunk.Poly.create_box(self.box, (s, s))
+        box_shape.friction = 0.8
+        space.add(self.box, box_shape)
+
+        # Floor friction (pymunk "tank" example): joints to the static floor with no
+        # position correction (max_bias=0) and a bounded force act like Coulomb friction.
+        pivot = pymunk.PivotJoint(space.static_body, self.box, (0.0, 0.0), (0.0, 0.0))
+        pivot.max_bias, pivot.max_force = 0.0, self.floor_force
+        gear = pymunk.GearJoint(space.static_body, self.box, 0.0, 1.0)
+        gear.max_bias, gear.max_force = 0.0, self.floor_torque
+        space.add(pivot, gear)
+        self.space = space
+
+    def _sample_layout(self):
+        """Box, goal, obstacle and agent start, drawn from ``self.np_random``."""
+        rng = self.np_random
+        box_xy = np.array([rng.uniform(-0.65, -0.35), rng.uniform(-0.35, 0.35)])
+        goal_xy = np.array([rng.uniform(0.35, 0.65), rng.uniform(-0.35, 0.35)])
+        box_angle = rng.uniform(-np.pi, np.pi)
+        obstacle_xy = None
+        if self.obstacle:
+            u = (goal_xy - box_xy) / np.linalg.norm(goal_xy - box_xy)
+            across = np.array([-u[1], u[0]])
+            obstacle_xy = (box_xy + goal_xy) / 2 + rng.uniform(-0.03, 0.03) * across
+        # The agent starts on the box's side of the arena, clear of the box.
+        while True:
+            agent_xy = np.array([rng.uniform(-0.9, -0.2), rng.uniform(-0.9, 0.9)])
+            if np.linalg.norm(agent_xy - box_xy) > 0.2:
+                break
+        return agent_xy, box_xy, box_angle, goal_xy, obstacle_xy
+
+    # ------------------------------------------------------------------ Gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        agent_xy, box_xy, box_angle, goal_xy, obstacle_xy = self._sample_layout()
+        self.goal = goal_xy
+        self.obstacle_xy = obstacle_xy
+        self._build_space(agent_xy, box_xy, box_angle, goal_xy, obstacle_xy)
+        self.t = 0
+        return self._obs(), self._info()
+
+    def step(self, action):
+        if self.space is None:
+            raise RuntimeError("call reset() before step()")
+        action = _check_vector("action", action, 2)
+        action = np.clip(action, -1.0, 1.0)  # documented: out-of-range actions are clipped
+        velocity = (self.max_speed * action[0], self.max_speed * action[1])
+        h = self.dt / self.substeps
+        for _ in range(self.substeps):
+            # Velocity control: the commanded velocity is re-imposed before every physics step;
+            # contacts may still slow the agent down within the step.
+            self.agent.velocity = velocity
+            self.space.step(h)
+        self.t += 1
+
+        info = self._info()
+        reward = -info["distance"]
+        terminated = info["is_success"]
+        truncated = self.t >= self.horizon and not terminated
+        return self._obs(), reward, terminated, truncated, info
+
+    def _obs(self) -> np.ndarray:
+        # One flat list in OBS_LAYOUT order (a single array build keeps env.step cheap).
+        vx, vy = self.agent.velocity
+        obstacle = (0.0, 0.0, 0.0) if self.obstacle_xy is None else (*self.obstacle_xy, 1.0)
+        obs = np.array(
+            [
+                *self.agent.position,
+                vx / self.max_speed,
+                vy / self.max_speed,
+                *self.box.position,
+                math.cos(self.box.angle),
+                math.sin(self.box.angle),
+                *self.goal,
+                *obstacle,
+            ],
+            dtype=np.float32,
+        )
+        # Bodies cannot leave the arena, so clipping only guards the space's bounds.
+        return np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+
+    def _info(self) -> dict:
+        bx, by = self.box.position
+        distance = math.hypot(bx - self.goal[0], by - self.goal[1])
+        return {"is_success": distance <= self.goal_tolerance, "distance": distance}
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        """An RGB image (uint8, render_size x render_size x 3), drawn with plain numpy: top
+        of the image is y = +1. Goal green, obstacle and walls grey, box blue, agent red."""
+        if self.render_mode != "rgb_array" or self.space is None:
+            return None
+        n = self.render_size
+        lo, hi = self.arena_bounds
+        centres = lo + (np.arange(n) + 0.5) * (hi - lo) / n
+        x, y = np.meshgrid(centres, centres[::-1])  # row 0 is the top of the arena
+        img = np.full((n, n, 3), 235, dtype=np.uint8)
+
+        def disk(centre, radius, colour):
+            img[(x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2] = colour
+
+        disk(self.goal, self.goal_tolerance, (120, 200, 120))
+        if self.obstacle_xy is not None:
+            disk(self.obstacle_xy, self.obstacle_radius, (110, 110, 110))
+        if self.wall is not None:
+            p, q = self.wall
+            d = q - p
+            s = np.clip(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / (d @ d), 0.0, 1.0)
+            dist2 = (x - p[0] - s * d[0]) ** 2 + (y - p[1] - s * d[1]) ** 2
+            img[dist2 <= max(self.wall_radius, (hi - lo) / n) ** 2] = (60, 60, 60)
+        # Rotated square: a pixel is inside when its box-frame coordinates are within s/2.
+        bx, by = self.box.position
+        c, s_ = math.cos(self.box.angle), math.sin(self.box.angle)
+        u = (x - bx) * c + (y - by) * s_
+        v = -(x - bx) * s_ + (y - by) * c
+        half = self.box_size / 2
+        img[(np.abs(u) <= half) & (np.abs(v) <= half)] = (70, 110, 210)
+        disk(self.agent.position, self.agent_radius, (220, 60, 60))
+        return img
+
+
+class PushBoxExpert:
+    """Scripted pushing controller ``pi_expert(obs) -> action``; reads ONLY the observation
+    (plus the task's constants from ``env``), so DAgger can ask it about any state.
+
+    The box's target is the goal, or, with an obstacle not yet passed, a waypoint beside the
+    obstacle on ``side``. The agent then:
+
+    1. if it is in the pushing cone behind the box (on the line target -> box, within 20
+       degrees), pushes toward the target and steers back onto that line;
+    2. otherwise re-positions to the pre-push point behind the box, going straight if that
+       path clears the box and circling round the box (the shorter way) if not.
+
+    Args:
+        env: a PushBoxEnv (wrapped or not); its geometry constants are read once.
+        side: 'left', 'right' (relative to the direction obstacle -> goal) or 'random'.
+        seed: with side='random', picks the side per episode from a hash of the goal and
+            obstacle in the observation mixed with ``seed``: the same episode always gets the
+            same side, whoever asks and at whichever step.
+    """
+
+    def __init__(self, env, side: str = "left", seed: int = 0):
+        base = getattr(env, "unwrapped", env)
+        if not isinstance(base, PushBoxEnv):
+            raise TypeError(f"env must be a PushBoxEnv, got {type(base).__name__}")
+        if side not in (*SIDES, "random"):
+            raise ValueError(f"side must be 'left', 'right' or 'random', got {side!r}")
+        self.side = side
+        self.seed = int(seed)
+        self.L = base.OBS_LAYOUT
+        self.obs_dim = base.OBS_DIM
+        half_diag = base.box_size / math.sqrt(2)
+        self.r_clear = half_diag + base.agent_radius + 0.01  # agent centre never closer
+        self.r_pre = half_diag + base.agent_radius + 0.02  # pre-push distance behind the box
+        self.r_circle = self.r_pre + 0.01  # radius of the path round the box
+        # Waypoints beside the obstacle: `ahead` before/after it, `across` to the side,
+        # far enough that the circling agent clears the obstacle too.
+        self.across = self.r_circle + base.obstacle_radius + base.agent_radius + 0.01
+        self.ahead = half_diag + base.obstacle_radius + 0.07
+        self.slow_radius = 0.15  # push slower within this distance of the goal
+
+    def side_for(self, obs) -> str:
+        """The side ('left' or 'right') this expert takes in the episode ``obs`` belongs to."""
+        if self.side != "random":
+            return self.side
+        obs = np.asarray(obs, dtype=np.float32)  # hash the bits the env emitted
+        fixed = np.concatenate([obs[self.L["goal_xy"]], obs[self.L["obstacle_xy"]]])
+        return SIDES[(zlib.crc32(fixed.tobytes()) + self.seed) % 2]
+
+    def box_target(self, obs) -> np.ndarray:
+        """Where the box should go next: the goal, or a waypoint beside the obstacle."""
+        L = self.L
+        box, goal = obs[L["box_xy"]], obs[L["goal_xy"]]
+        if obs[L["obstacle_flag"]][0] < 0.5:
+            return goal
+        o = obs[L["obstacle_xy"]]
+        u = (goal - o) / np.linalg.norm(goal - o)  # obstacle -> goal
+        n = np.array([-u[1], u[0]]) * (1.0 if self.side_for(obs) == "left" else -1.0)
+        along, beside = (box - o) @ u, (box - o) @ n
+        if along > 0.0:  # level with the obstacle or past it: straight to the goal
+            return goal
+        if along > -self.ahead or beside > 0.7 * self.across:  # beside it: go past
+            return o + self.across * n + self.ahead * u
+        return o + self.across * n - self.ahead * u  # before it: first move to its side
+
+    def __call__(self, obs) -> np.ndarray:
+        obs = _check_vector("obs", obs, self.obs_dim)
+        L = self.L
+        agent, box = obs[L["agent_xy"]], obs[L["box_xy"]]
+        to_target = self.box_target(obs) - box
+        dist = np.linalg.norm(to_target)
+        d = to_target / max(dist, 1e-9)  # push direction
+        perp = np.array([-d[1], d[0]])
+        rel = agent - box
+        along, lateral = rel @ d, rel @ perp
+
+        if along < 0 and abs(lateral) < math.tan(math.radians(20)) * -along:
+            # 1. Push: forward along d, slower near the goal, and steer back onto the line.
+            speed = float(np.clip(dist / self.slow_radius, 0.2, 1.0))
+            velocity = speed * d - 5.0 * lateral * perp
+        else:
+            # 2. Re-position to the pre-push point behind the box.
+            pre = box - self.r_pre * d
+            if _segment_clear(agent, pre, box, self.r_clear):
+                velocity = (pre - agent) / max(np.linalg.norm(pre - agent), 0.05)
+            else:
+                radial = rel / max(np.linalg.norm(rel), 1e-9)
+                tangent = np.array([-radial[1], radial[0]])  # counter-clockwise
+                # Circle the shorter way: counter-clockwise when the pre-push point is to the
+                # left of the agent as seen from the box.
+                if radial[0] * (-d[1]) - radial[1] * (-d[0]) < 0:
+                    tangent = -tangent
+                velocity = tangent + 5.0 * (self.r_circle - np.linalg.norm(rel)) * radial
+        return np.clip(velocity, -1.0, 1.0).astype(np.float32)
+
+
+def _check_vector(name: str, value, size: int) -> np.ndarray:
+    """``value`` as a float64 vector of ``size`` finite numbers, or a ValueError naming it."""
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {arr.tolist()}")
+    return arr
+
+
+def _segment_clear(p, q, centre, radius) -> bool:
+    """True when the segment p -> q stays farther than ``radius`` from ``centre``."""
+    d = q - p
+    s = np.clip((centre - p) @ d / max(d @ d, 1e-12), 0.0, 1.0)
+    return bool(np.linalg.norm(p + s * d - centre) > radius)

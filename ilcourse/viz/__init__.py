@@ -1,0 +1,5 @@
+"""Looking at results: ``ilcourse.viz.plots`` (matplotlib figures) and ``ilcourse.viz.meshcat``
+(3D replays of rollouts, the expert shown as a ghost beside the learner).
+
+Import the submodule you need; importing this package imports and starts nothing.
+"""

@@ -1,0 +1,267 @@
+"""PushBox env and its scripted expert: API, reproducibility, physics, expert quality."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ilcourse  # noqa: F401  (registers ilcourse/PushBox-v0)
+from ilcourse.envs.pushbox import PushBoxEnv, PushBoxExpert, blocked_wall
+
+L = PushBoxEnv.OBS_LAYOUT
+
+
+def run_episode(env, policy, seed):
+    """Roll out one episode; return the list of observations and the last info."""
+    obs, info = env.reset(seed=seed)
+    observations = [obs]
+    for _ in range(env.horizon):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        observations.append(obs)
+        if terminated or truncated:
+            break
+    return observations, info
+
+
+def success_rate(env, policy, seeds):
+    return np.mean([run_episode(env, policy, s)[1]["is_success"] for s in seeds])
+
+
+# ---------------------------------------------------------------- Gymnasium API
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"obstacle": True}, {"obstacle": True, "blocked_side": "left"}]
+)
+def test_check_env(kwargs):
+    # Through gymnasium.make, so the env has a spec and the checker also tries other render modes.
+    env = gym.make("ilcourse/PushBox-v0", render_mode="rgb_array", **kwargs)
+    check_env(env.unwrapped, skip_render_check=False)
+
+
+def test_make_passes_kwargs():
+    env = gym.make("ilcourse/PushBox-v0", obstacle=True, horizon=300)
+    assert env.unwrapped.horizon == 300 and env.unwrapped.obstacle
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (13,) and obs.dtype == np.float32
+    assert obs[L["obstacle_flag"]][0] == 1.0
+
+
+def test_obs_layout_covers_the_vector_once():
+    covered = np.concatenate([np.arange(13)[s] for s in L.values()])
+    assert sorted(covered) == list(range(PushBoxEnv.OBS_DIM))
+
+
+def test_obs_layout_matches_simulator():
+    env = PushBoxEnv()
+    obs, _ = env.reset(seed=3)
+    np.testing.assert_allclose(obs[L["agent_xy"]], env.agent.position, atol=1e-6)
+    np.testing.assert_allclose(obs[L["box_xy"]], env.box.position, atol=1e-6)
+    np.testing.assert_allclose(
+        obs[L["box_rot"]], [np.cos(env.box.angle), np.sin(env.box.angle)], atol=1e-6
+    )
+    np.testing.assert_allclose(obs[L["goal_xy"]], env.goal, atol=1e-6)
+    assert np.all(obs[L["obstacle_xy"]] == 0) and obs[L["obstacle_flag"]][0] == 0.0
+
+
+def test_reset_reproduces_episodes_bit_for_bit():
+    env_a, env_b = PushBoxEnv(obstacle=True), PushBoxEnv(obstacle=True)
+    pi = PushBoxExpert(env_a)
+    first, _ = run_episode(env_a, pi, seed=7)
+    again, _ = run_episode(env_a, pi, seed=7)  # same env, after other episodes
+    other_env, _ = run_episode(env_b, pi, seed=7)
+    assert len(first) == len(again) == len(other_env) > 10
+    for x, y, z in zip(first, again, other_env):
+        assert x.tobytes() == y.tobytes() == z.tobytes()
+    different, _ = run_episode(env_a, pi, seed=8)
+    assert not np.array_equal(first[0], different[0])
+
+
+def test_truncation_at_horizon_and_info_every_step():
+    env = PushBoxEnv(horizon=5)
+    env.reset(seed=0)
+    for t in range(5):
+        _, reward, terminated, truncated, info = env.step(np.zeros(2))
+        assert isinstance(info["is_success"], bool) and not info["is_success"]
+        assert reward == pytest.approx(-info["distance"])
+        assert not terminated and truncated == (t == 4)
+
+
+def test_termination_on_success():
+    env = PushBoxEnv()
+    observations, info = run_episode(env, PushBoxExpert(env), seed=0)
+    assert info["is_success"] and len(observations) < env.horizon + 1
+    box, goal = observations[-1][L["box_xy"]], observations[-1][L["goal_xy"]]
+    assert np.linalg.norm(box - goal) <= env.goal_tolerance + 1e-6
+
+
+# ---------------------------------------------------------------- actions
+@pytest.mark.parametrize(
+    "action, match",
+    [
+        (np.zeros(3), r"action must have shape \(2,\), got shape \(3,\)"),
+        (np.zeros((1, 2)), r"action must have shape \(2,\), got shape \(1, 2\)"),
+        (0.5, r"action must have shape \(2,\), got shape \(\)"),
+        (np.array([np.nan, 0.0]), r"action must be finite \(no NaN or inf\), got \[nan, 0.0\]"),
+        ([0.0, -np.inf], r"action must be finite \(no NaN or inf\), got \[0.0, -inf\]"),
+    ],
+)
+def test_bad_actions_raise(action, match):
+    env = PushBoxEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(action)
+
+
+def test_out_of_range_actions_are_clipped():
+    env_a, env_b = PushBoxEnv(), PushBoxEnv()
+    env_a.reset(seed=1)
+    env_b.reset(seed=1)
+    for _ in range(5):
+        obs_a, *_ = env_a.step(np.array([7.0, -3.0]))
+        obs_b, *_ = env_b.step(np.array([1.0, -1.0]))
+        assert obs_a.tobytes() == obs_b.tobytes()
+    # Free motion at full speed: the agent moves max_speed * dt per step along each axis.
+    env = PushBoxEnv()
+    obs0, _ = env.reset(seed=2)
+    obs1, *_ = env.step(np.array([0.0, 1.0]))
+    step = env.max_speed * env.dt
+    np.testing.assert_allclose(obs1[L["agent_xy"]] - obs0[L["agent_xy"]], [0, step], atol=1e-6)
+
+
+def test_constructor_errors():
+    with pytest.raises(ValueError, match=r"blocked_side='left' needs obstacle=True"):
+        PushBoxEnv(blocked_side="left")
+    with pytest.raises(ValueError, match=r"blocked_side must be None, 'left' or 'right', got 'up'"):
+        PushBoxEnv(obstacle=True, blocked_side="up")
+    with pytest.raises(ValueError, match=r"horizon must be >= 1, got 0"):
+        PushBoxEnv(horizon=0)
+    with pytest.raises(ValueError, match=r"render_mode must be None or 'rgb_array', got 'human'"):
+        PushBoxEnv(render_mode="human")
+    with pytest.raises(ValueError, match=r"side must be 'left', 'right' or 'random', got 'up'"):
+        PushBoxExpert(PushBoxEnv(), side="up")
+    with pytest.raises(TypeError, match=r"env must be a PushBoxEnv, got CartPoleEnv"):
+        PushBoxExpert(gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match=r"obs must have shape \(13,\), got shape \(12,\)"):
+        PushBoxExpert(PushBoxEnv())(np.zeros(12))
+
+
+# ---------------------------------------------------------------- physics
+def test_off_centre_push_rotates_box_and_sends_it_sideways():
+    """Contact-rich: pushing +x at 0.4 of the half-width off-centre turns and shifts the box."""
+    env = PushBoxEnv()
+    env.reset(seed=0)
+    env.box.position, env.box.angle = (-0.3, 0.0), 0.0
+    half = env.box_size / 2
+    env.agent.position = (-0.3 - half - env.agent_radius - 0.01, 0.4 * half)
+    for _ in range(6):
+        obs, *_ = env.step(np.array([1.0, 0.0]))
+    angle = np.arctan2(obs[L["box_rot"]][1], obs[L["box_rot"]][0])
+    assert obs[L["box_xy"]][0] > -0.3 + 0.15  # it was pushed along x
+    assert angle < -0.4  # pushed above its centre, it turns clockwise (measured -0.76 rad)
+    assert obs[L["box_xy"]][1] < -0.02  # and slides off the line, to the right (measured -0.046)
+
+
+def test_box_stops_when_not_pushed():
+    env = PushBoxEnv()
+    start, _ = env.reset(seed=0)
+    env.box.velocity = (0.5, 0.0)
+    for _ in range(2):  # floor friction (decelerates at 4 units/s^2) stops it within 0.125 s
+        before, *_ = env.step(np.zeros(2))
+    after, *_ = env.step(np.zeros(2))
+    assert before[L["box_xy"]][0] > start[L["box_xy"]][0] + 0.02  # it did slide
+    np.testing.assert_array_equal(before[L["box_xy"]], after[L["box_xy"]])
+
+
+# ---------------------------------------------------------------- expert
+@pytest.mark.parametrize("obstacle", [False, True])
+def test_expert_succeeds_on_200_seeded_episodes(obstacle):
+    env = PushBoxEnv(obstacle=obstacle)
+    assert success_rate(env, PushBoxExpert(env), range(200)) >= 0.98
+
+
+def lateral_when_passing(observations):
+    """Signed offset of the box to the LEFT of the line obstacle -> goal, at the steps where the
+    box is level with the obstacle."""
+    offsets = []
+    for obs in observations:
+        o, goal = obs[L["obstacle_xy"]], obs[L["goal_xy"]]
+        u = (goal - o) / np.linalg.norm(goal - o)
+        rel = obs[L["box_xy"]] - o
+        if abs(rel @ u) < 0.05:
+            offsets.append(rel @ np.array([-u[1], u[0]]))
+    return np.array(offsets)
+
+
+@pytest.mark.parametrize("side, sign", [("left", 1.0), ("right", -1.0)])
+def test_expert_goes_round_the_chosen_side(side, sign):
+    env = PushBoxEnv(obstacle=True)
+    pi = PushBoxExpert(env, side=side)
+    for seed in range(10):
+        observations, info = run_episode(env, pi, seed)
+        offsets = lateral_when_passing(observations)
+        assert info["is_success"] and len(offsets) > 0
+        assert np.all(sign * offsets > env.obstacle_radius + env.box_size / 2)
+
+
+def test_random_side_is_fixed_per_episode_and_uses_both():
+    env = PushBoxEnv(obstacle=True)
+    pi = PushBoxExpert(env, side="random", seed=0)
+    sides = []
+    for seed in range(20):
+        observations, info = run_episode(env, pi, seed)
+        side = pi.side_for(observations[0])
+        assert all(pi.side_for(obs) == side for obs in observations)
+        assert info["is_success"]
+        offsets = lateral_when_passing(observations)
+        assert np.all(np.sign(offsets) == (1.0 if side == "left" else -1.0))
+        sides.append(side)
+    assert 5 <= sides.count("left") <= 15
+
+
+def test_blocked_side_defeats_the_expert_that_always_takes_it():
+    """The lecture's question: the expert always goes left, and the left is blocked."""
+    env = PushBoxEnv(obstacle=True, blocked_side="left")
+    assert success_rate(env, PushBoxExpert(env, side="left"), range(20)) <= 0.1
+    assert success_rate(env, PushBoxExpert(env, side="right"), range(20)) >= 0.95
+
+
+def test_blocked_wall_reaches_the_arena_edge_on_its_side():
+    start, end = blocked_wall([0.0, 0.1], [0.5, 0.1], "left")  # obstacle -> goal is +x
+    np.testing.assert_allclose(start, [0.0, 0.1])
+    np.testing.assert_allclose(end, [0.0, 1.0])
+    _, end = blocked_wall([0.0, 0.1], [0.5, 0.1], "right")
+    np.testing.assert_allclose(end, [0.0, -1.0])
+
+
+def test_expert_answers_at_states_it_never_visits():
+    """DAgger asks the expert about the learner's states: any finite observation works."""
+    env = PushBoxEnv(obstacle=True)
+    pi = PushBoxExpert(env)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(100):
+        probe = obs.copy()
+        probe[L["agent_xy"]] = rng.uniform(-1, 1, size=2)
+        probe[L["box_xy"]] = rng.uniform(-1, 1, size=2)
+        action = pi(probe)
+        assert action.shape == (2,) and action.dtype == np.float32
+        assert np.all(np.abs(action) <= 1.0)
+
+
+# ---------------------------------------------------------------- render
+def test_render_shape_and_box_pixels_move():
+    env = PushBoxEnv(render_mode="rgb_array", render_size=96)
+    obs, _ = env.reset(seed=0)
+    pi = PushBoxExpert(env)
+
+    def box_pixels_centre(img):
+        rows, cols = np.nonzero(np.all(img == (70, 110, 210), axis=-1))
+        assert len(rows) > 10
+        return np.array([cols.mean(), rows.mean()])
+
+    before = env.render()
+    assert before.shape == (96, 96, 3) and before.dtype == np.uint8
+    for _ in range(30):
+        obs, *_ = env.step(pi(obs))
+    moved = box_pixels_centre(env.render()) - box_pixels_centre(before)
+    assert np.linalg.norm(moved) > 3  # pixels
+    assert PushBoxEnv().render() is None  # no render_mode: nothing drawn
