@@ -58,5 +58,5 @@ def check_finite_array(name: str, value, shape: tuple | None = None) -> np.ndarr
             want = str(tuple("N" if s is None else s for s in shape)).replace("'N'", "N")
             raise ValueError(f"{name} must have shape {want}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite (no NaN or inf), got {arr!r}")
+        raise ValueError(f"{name} must be finite (no NaN or inf), got {arr.tolist()}")
     return arr

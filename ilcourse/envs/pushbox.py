@@ -40,6 +40,8 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
+from ilcourse.utils import check_finite_array
+
 SIDES = ("left", "right")
 
 
@@ -213,7 +215,7 @@ class PushBoxEnv(gym.Env):
     def step(self, action):
         if self.space is None:
             raise RuntimeError("call reset() before step()")
-        action = _check_vector("action", action, 2)
+        action = check_finite_array("action", action, (2,))
         action = np.clip(action, -1.0, 1.0)  # documented: out-of-range actions are clipped
         velocity = (self.max_speed * action[0], self.max_speed * action[1])
         h = self.dt / self.substeps
@@ -355,7 +357,7 @@ class PushBoxExpert:
         return o + self.across * n - self.ahead * u  # before it: first move to its side
 
     def __call__(self, obs) -> np.ndarray:
-        obs = _check_vector("obs", obs, self.obs_dim)
+        obs = check_finite_array("obs", obs, (self.obs_dim,))
         L = self.L
         agent, box = obs[L["agent_xy"]], obs[L["box_xy"]]
         to_target = self.box_target(obs) - box
@@ -383,16 +385,6 @@ class PushBoxExpert:
                     tangent = -tangent
                 velocity = tangent + 5.0 * (self.r_circle - np.linalg.norm(rel)) * radial
         return np.clip(velocity, -1.0, 1.0).astype(np.float32)
-
-
-def _check_vector(name: str, value, size: int) -> np.ndarray:
-    """``value`` as a float64 vector of ``size`` finite numbers, or a ValueError naming it."""
-    arr = np.asarray(value, dtype=np.float64)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite (no NaN or inf), got {arr.tolist()}")
-    return arr
 
 
 def _segment_clear(p, q, centre, radius) -> bool:
