@@ -267,3 +267,101 @@ def fit_exponent(T, J) -> float:
         raise ValueError("T must take at least two different values")
     k, _a = np.polyfit(np.log(T), np.log(J), 1)
     return float(k)
+
+
+# ---------------------------------------------------------------------------------------------
+# Behaviour cloning's gap, term by term, and the numbers of "any mistake is fatal"
+# ---------------------------------------------------------------------------------------------
+
+
+def per_step_errors(mdp, pi, pi_expert, horizon: int | None = None,
+                    under: str = "expert") -> np.ndarray:
+    """epsilon_t = E_{s ~ d^t}[ pi_t(a != pi_expert(s) | s) ] for t = 0 .. T-1, shape (T,).
+
+    Their mean is ``per_step_error`` (the epsilon of Ross & Bagnell 2010, Thm 2.1, for
+    ``under='expert'``); ``pi_expert`` must be deterministic.
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    pi = _policy(mdp, pi, T)
+    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
+    if not np.all((pi_e == 0) | (pi_e == 1)):
+        raise ValueError("pi_expert must be deterministic (every row one-hot)")
+    if under not in ("expert", "learner"):
+        raise ValueError(f"under must be 'expert' or 'learner', got {under!r}")
+    d = state_distributions(mdp, pi_e if under == "expert" else pi, T)
+    return np.sum(d * (1.0 - (pi * pi_e).sum(axis=-1)), axis=1)
+
+
+def bc_gap_decomposition(mdp, pi, pi_expert, horizon: int | None = None) -> dict:
+    """The gap J(pi) - J(pi_expert) split as in the proof of the T^2 epsilon bound.
+
+    With c_pi(s) = sum_a pi_t(a | s) C(s, a) and d^t, d_E^t the two state distributions:
+
+        gap   = sum_t (E_{d^t}[c_pi] - E_{d_E^t}[c_pi])  +  sum_t E_{d_E^t}[c_pi - c_E]
+              =               shift                      +        on_expert        (exactly)
+        shift     <= sum_tv   = sum_t TV(d^t, d_E^t)       (c_pi in [0, 1])
+        sum_tv    <= coupling = sum_t sum_{k<t} epsilon_k  (P(left the expert's path by t))
+        on_expert <= T_eps    = sum_t epsilon_t = T epsilon (a wrong action costs at most 1)
+
+    so gap <= T epsilon + sum_t TV_t <= T epsilon + T (T - 1) epsilon <= T^2 epsilon
+    (Ross & Bagnell 2010, Thm 2.1). Costs are in [0, 1] (``TabularMDP`` checks it);
+    ``pi_expert`` must be deterministic.
+
+    Returns a dict of floats: ``gap``, ``shift``, ``on_expert``, ``sum_tv``, ``coupling``,
+    ``T_eps``, ``epsilon`` and ``bound`` (= ``bc_bound(T, epsilon)``).
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    pi = _policy(mdp, pi, T)
+    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
+    eps_t = per_step_errors(mdp, pi, pi_e, T)
+    d, d_e = state_distributions(mdp, pi, T), state_distributions(mdp, pi_e, T)
+    c_pi = np.einsum("tsa,sa->ts", pi, mdp.cost)  # expected cost of pi's action at (t, s)
+    c_e = np.einsum("tsa,sa->ts", pi_e, mdp.cost)
+    shift = float(np.sum((d - d_e) * c_pi))
+    on_expert = float(np.sum(d_e * (c_pi - c_e)))
+    epsilon = float(eps_t.mean())
+    return {
+        "gap": shift + on_expert,
+        "shift": shift,
+        "on_expert": on_expert,
+        "sum_tv": float(total_variation(d, d_e).sum()),
+        # sum_{t<T} sum_{k<t} eps_k: eps_k counts once for every later step t = k+1 .. T-1
+        "coupling": float(np.sum((T - 1 - np.arange(T)) * eps_t)),
+        "T_eps": float(eps_t.sum()),
+        "epsilon": epsilon,
+        "bound": float(bc_bound(T, epsilon)),
+    }
+
+
+def _check_epsilon_T(epsilon, T):
+    epsilon, T = np.asarray(epsilon, dtype=float), np.asarray(T, dtype=float)
+    if np.any(~np.isfinite(epsilon)) or np.any(epsilon < 0) or np.any(epsilon > 1):
+        raise ValueError(f"epsilon must be in [0, 1], got {epsilon.tolist()}")
+    if np.any(~np.isfinite(T)) or np.any(T < 0) or np.any(T != np.round(T)):
+        raise ValueError(f"T must be a whole number of steps >= 0, got {T.tolist()}")
+    return epsilon, T
+
+
+def _scalar_or_array(x: np.ndarray):
+    return float(x) if x.ndim == 0 else x
+
+
+def no_mistake_probability(epsilon, T):
+    """(1 - epsilon)^T: the probability of T steps without a mistake when each step errs
+    independently with probability epsilon. Where any mistake is fatal (the cliff chain),
+    this is the success rate."""
+    epsilon, T = _check_epsilon_T(epsilon, T)
+    return _scalar_or_array((1.0 - epsilon) ** T)
+
+
+def success_lower_bound(epsilon, T):
+    """max(0, 1 - T epsilon): P(no mistake in T steps) >= 1 - sum_t epsilon_t (union bound).
+
+    It needs no independence, only that the per-step error on the expert's states averages
+    epsilon: before the first mistake the learner IS on the expert's states. The floor is
+    vacuous (0) once T epsilon >= 1.
+    """
+    epsilon, T = _check_epsilon_T(epsilon, T)
+    return _scalar_or_array(np.maximum(0.0, 1.0 - T * epsilon))
