@@ -55,5 +55,19 @@ lock:
 	rm -rf artifacts/lock-venv
 	@echo "wrote $(LOCK)"
 
+# Graded labs (grading/README.md): the student release of every notebook with exercises,
+# and grading a folder of submitted notebooks into artifacts/grades/scores.csv.
+SUBMISSIONS ?=
+TIMEOUT ?= 600
+.PHONY: grade
+
+student: setup
+	MPLBACKEND=Agg $(PY) grading/release.py --notebooks notebooks --out artifacts --workers $(WORKERS)
+
+grade: setup
+	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=folder [TIMEOUT=600]"; exit 2; }
+	$(PY) grading/grade.py "$(SUBMISSIONS)" --autograders artifacts/autograder \
+	  --out artifacts/grades --timeout $(TIMEOUT) --workers $(WORKERS)
+
 clean:
 	rm -rf $(VENV) artifacts .pytest_cache .ruff_cache
