@@ -12,7 +12,7 @@ PYTEST_ARGS ?=
 # Two workers fit a 2-core laptop; --dist loadfile keeps each notebook's cells on one worker.
 WORKERS ?= 2
 
-.PHONY: setup lab test lint demo lock student clean
+.PHONY: setup lab test lint demo lock student grade clean
 
 setup: $(STAMP)
 
@@ -31,7 +31,7 @@ lab: setup
 	$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(ROOT_FLAG) $(JUPYTER_ARGS)
 
 lint: setup
-	$(VENV)/bin/ruff check ilcourse tests benchmarks
+	$(VENV)/bin/ruff check ilcourse tests benchmarks grading
 
 test: setup lint
 	@start=$$(date +%s); \
@@ -59,7 +59,6 @@ lock:
 # and grading a folder of submitted notebooks into artifacts/grades/scores.csv.
 SUBMISSIONS ?=
 TIMEOUT ?= 600
-.PHONY: grade
 
 student: setup
 	MPLBACKEND=Agg $(PY) grading/release.py --notebooks notebooks --out artifacts --workers $(WORKERS)
