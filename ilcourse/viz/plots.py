@@ -317,9 +317,10 @@ def divergence_over_time(
     """
     t = _vector("t", t)
     distance = _vector("distance", distance, len(t))
-    color = color or color_for(label)
     with style():
         ax = _axes(ax)
+        # a name outside the palette takes the next free colour, so repeated calls stay distinct
+        color = color or color_for(label, len(ax.get_lines()))
         ax.plot(t, distance, color=color, label=label)
         if band is not None:
             if isinstance(band, tuple) and len(band) == 2:
