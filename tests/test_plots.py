@@ -337,10 +337,8 @@ def test_per_step_distance_rejects_bad_inputs(expert, learner, match):
 
 
 def test_divergence_over_time_gives_unknown_labels_distinct_colours():
-    from ilcourse.viz import plots as _plots
-
     t = np.arange(5.0)
-    ax = _plots.divergence_over_time(t, t, label="noisy expert")
-    _plots.divergence_over_time(t, 2 * t, label="tiny BC", ax=ax)
+    ax = plots.divergence_over_time(t, t, label="noisy expert")
+    plots.divergence_over_time(t, 2 * t, label="tiny BC", ax=ax)
     colours = [line.get_color() for line in ax.get_lines()]
     assert colours[0] != colours[1]
