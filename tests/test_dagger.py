@@ -165,3 +165,22 @@ def test_hg_dagger_adds_only_intervention_segments():
         dg.hg_dagger(Line(), expert, demos)
     with pytest.raises(ValueError, match="initial_data must be non-empty Transitions"):
         dg.hg_dagger(Line(), human, None)
+
+
+def test_collect_max_steps_cuts_collection_but_not_evaluation():
+    demos = Transitions.from_trajectories(rollout(Line(), expert, 1, seed=3))
+    policy, h = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, beta="exponential",
+                     initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2,
+                     collect_max_steps=4)
+    assert h["new_labels"] == [8, 8, 8]  # 2 episodes x 4 steps, not 2 x 10
+    assert h["labels"][-1] == len(demos) + 24
+    # the evaluation inside dagger is the full-horizon one (10 steps per episode)
+    full = dg.evaluate(Line(), policy, 2, seed=10_000)
+    assert [len(t.acts) for t in full["trajectories"]] == [10, 10]
+    assert h["return"][-1] == full["return"]
+    _, h_full = dg.dagger(Line(), expert, n_rounds=1, episodes_per_round=2, bc_kwargs=FAST_BC,
+                          eval_episodes=0)
+    assert h_full["new_labels"] == [20]  # default None: the env's own horizon, as before
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="collect_max_steps must be None or a positive int"):
+            dg.dagger(Line(), expert, n_rounds=1, collect_max_steps=bad)

@@ -265,3 +265,50 @@ def test_render_shape_and_box_pixels_move():
     moved = box_pixels_centre(env.render()) - box_pixels_centre(before)
     assert np.linalg.norm(moved) > 3  # pixels
     assert PushBoxEnv().render() is None  # no render_mode: nothing drawn
+
+
+# ---------------------------------------------------------------- opt-in learner options
+def test_relative_obs_appends_the_documented_differences():
+    plain, rel = PushBoxEnv(), PushBoxEnv(relative_obs=True)
+    check_env(rel)
+    assert rel.OBS_DIM == 19 and PushBoxEnv.OBS_DIM == 13 and plain.OBS_DIM == 13
+    expert_plain, expert_rel = PushBoxExpert(plain), PushBoxExpert(rel)
+    o13, _ = plain.reset(seed=4)
+    o19, _ = rel.reset(seed=4)
+    for _ in range(15):
+        assert o19.shape == (19,) and o19.dtype == np.float32
+        np.testing.assert_array_equal(o19[:13], o13)  # the first 13 numbers keep their slices
+        R = rel.OBS_LAYOUT
+        np.testing.assert_allclose(o19[R["box_minus_agent"]], o13[L["box_xy"]] - o13[L["agent_xy"]],
+                                   atol=1e-6)
+        np.testing.assert_allclose(o19[R["goal_minus_box"]], o13[L["goal_xy"]] - o13[L["box_xy"]],
+                                   atol=1e-6)
+        np.testing.assert_allclose(o19[R["goal_box_distance"]],
+                                   [np.linalg.norm(o13[L["goal_xy"]] - o13[L["box_xy"]])], atol=1e-6)
+        a = expert_plain(o13)
+        np.testing.assert_array_equal(expert_rel(o19), a)  # the expert ignores the extras
+        o13, *_ = plain.step(a)
+        o19, *_ = rel.step(a)
+    with pytest.raises(TypeError, match="relative_obs must be a bool, got int"):
+        PushBoxEnv(relative_obs=1)
+
+
+def test_goal_tolerance_changes_when_the_episode_succeeds():
+    tight, loose = PushBoxEnv(), PushBoxEnv(goal_tolerance=0.15)
+    assert tight.goal_tolerance == PushBoxEnv.goal_tolerance == 0.05
+    expert = PushBoxExpert(tight)
+    lengths = []
+    for env in (tight, loose):
+        obs, _ = env.reset(seed=2)
+        steps, done = 0, False
+        while not done:
+            obs, _, done, _, info = env.step(expert(obs))
+            steps += 1
+        dist = np.linalg.norm(obs[L["box_xy"]] - obs[L["goal_xy"]])
+        assert info["is_success"] and dist < env.goal_tolerance
+        lengths.append(steps)
+    assert lengths[1] < lengths[0]  # the looser goal is reached earlier
+    with pytest.raises(ValueError, match=r"goal_tolerance must be in \(0, 1\), got 0"):
+        PushBoxEnv(goal_tolerance=0)
+    with pytest.raises(TypeError, match="goal_tolerance must be a number or None, got str"):
+        PushBoxEnv(goal_tolerance="0.1")

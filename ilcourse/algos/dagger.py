@@ -160,6 +160,7 @@ def dagger(
     eval_seed: int = 10_000,
     seed: int = 0,
     verbose: bool = False,
+    collect_max_steps: int | None = None,
 ):
     """DAgger: train on the learner's own states, labelled by ``pi_expert``.
 
@@ -176,6 +177,10 @@ def dagger(
         loss, bc_kwargs: passed to ``bc.train`` at every round.
         eval_episodes, eval_seed: closed-loop evaluation of pi_{n+1} after each round (the same
             seeds every round, so rounds are compared on the same episodes).
+        collect_max_steps: cut each COLLECTION episode after this many steps (None: the env's
+            own horizon). Evaluation always runs the full horizon. A short collection horizon
+            spends the labels on the early and mid-episode states where the learner first
+            drifts, not on the far-off states a wandering early learner reaches later.
 
     Returns:
         ``(policy, history)`` with per-round lists: ``round``, ``beta``, ``labels`` (expert labels
@@ -184,6 +189,12 @@ def dagger(
         the learner's evaluation states and D's states).
     """
     _check_common(n_rounds, episodes_per_round, eval_episodes)
+    if collect_max_steps is not None and (
+        isinstance(collect_max_steps, bool) or not isinstance(collect_max_steps, (int, np.integer))
+        or collect_max_steps < 1
+    ):
+        raise ValueError(f"collect_max_steps must be None or a positive int, "
+                         f"got {collect_max_steps!r}")
     if isinstance(beta, str):
         if beta not in SCHEDULES:
             raise ValueError(f"beta must be one of {sorted(SCHEDULES)}, a number or a function, "
@@ -208,7 +219,8 @@ def dagger(
                              f"mix with yet), got {beta_n}")
         # ALGO LOGIC: run pi_mix = beta_n pi_expert + (1 - beta_n) pi_n ...
         pi_mix = MixturePolicy(pi_expert, policy, beta_n, mixture, seed=seed + n)
-        trajs = rollout(env, pi_mix, episodes_per_round, seed=seed + 1000 * n)
+        trajs = rollout(env, pi_mix, episodes_per_round, seed=seed + 1000 * n,
+                        max_steps=collect_max_steps)
         # ... label every state it visited with the expert, and aggregate: D <- D U D_n
         new_data = label_with_expert(trajs, pi_expert)
         data = new_data if data is None else data + new_data

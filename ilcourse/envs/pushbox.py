@@ -29,6 +29,15 @@ Observation (float32, 13 numbers; ``PushBoxEnv.OBS_LAYOUT`` maps names to slices
 
     agent_xy (2) | agent_vel (2, in units of max_speed) | box_xy (2) | box_rot (cos, sin) (2)
     | goal_xy (2) | obstacle_xy (2, zeros without obstacle) | obstacle_flag (1, 1.0 or 0.0)
+
+With ``relative_obs=True`` (opt-in, for learners) 6 numbers are APPENDED, so the 13 above keep
+their slices (``PushBoxEnv.RELATIVE_LAYOUT`` names them):
+
+    box_minus_agent (2) | goal_minus_box (2) | |box - agent| (1) | |goal - box| (1)
+
+The expert's pushing action is a function of these differences (the arena is the same
+everywhere), so a small network fits it far more easily from them than from absolute
+coordinates, where it must learn to subtract. They add no information: only a better basis.
 """
 
 from __future__ import annotations
@@ -69,6 +78,9 @@ class PushBoxEnv(gym.Env):
             (needs ``obstacle=True``).
         render_mode: None or 'rgb_array' (a ``render_size`` x ``render_size`` uint8 image).
         render_size: image side in pixels.
+        relative_obs: append the 6 relative features of ``RELATIVE_LAYOUT`` to the observation
+            (then ``self.OBS_DIM`` is 19 and ``self.OBS_LAYOUT`` includes them).
+        goal_tolerance: success radius (default: the class constant, 0.05).
 
     Attributes read by the expert and the 3D replay: the geometry constants below
     (``arena_bounds``, ``agent_radius``, ``box_size``, ``obstacle_radius``, ``wall_radius``,
@@ -88,6 +100,13 @@ class PushBoxEnv(gym.Env):
         "obstacle_flag": slice(12, 13),
     }
     OBS_DIM = 13
+    # Appended after the 13 numbers above when relative_obs=True.
+    RELATIVE_LAYOUT = {
+        "box_minus_agent": slice(13, 15),
+        "goal_minus_box": slice(15, 17),
+        "box_agent_distance": slice(17, 18),
+        "goal_box_distance": slice(18, 19),
+    }
 
     # Geometry (arena units) and physics constants; the 3D replay and the expert read these.
     arena_bounds = (-1.0, 1.0)  # both x and y
@@ -111,6 +130,8 @@ class PushBoxEnv(gym.Env):
         blocked_side: str | None = None,
         render_mode: str | None = None,
         render_size: int = 128,
+        relative_obs: bool = False,
+        goal_tolerance: float | None = None,
     ):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise TypeError(f"horizon must be an int, got {type(horizon).__name__}")
@@ -122,6 +143,21 @@ class PushBoxEnv(gym.Env):
             raise ValueError(f"blocked_side={blocked_side!r} needs obstacle=True, got False")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if not isinstance(relative_obs, (bool, np.bool_)):
+            raise TypeError(f"relative_obs must be a bool, got {type(relative_obs).__name__}")
+        if goal_tolerance is not None:
+            if isinstance(goal_tolerance, bool) or not isinstance(goal_tolerance, (int, float)):
+                raise TypeError(f"goal_tolerance must be a number or None, "
+                                f"got {type(goal_tolerance).__name__}")
+            if not 0 < goal_tolerance < 1:
+                raise ValueError(f"goal_tolerance must be in (0, 1), got {goal_tolerance}")
+            self.goal_tolerance = float(goal_tolerance)  # shadows the class constant
+        self.relative_obs = bool(relative_obs)
+        if self.relative_obs:
+            # Instance attributes shadow the class constants, so the expert (which reads
+            # env.OBS_LAYOUT / env.OBS_DIM) accepts the longer observation.
+            self.OBS_LAYOUT = {**PushBoxEnv.OBS_LAYOUT, **self.RELATIVE_LAYOUT}
+            self.OBS_DIM = PushBoxEnv.OBS_DIM + 6
         self.horizon = int(horizon)
         self.obstacle = bool(obstacle)
         self.blocked_side = blocked_side
@@ -131,6 +167,9 @@ class PushBoxEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         high = np.ones(self.OBS_DIM, dtype=np.float32)
         high[self.OBS_LAYOUT["agent_vel"]] = 2.0  # a shove can briefly exceed max_speed
+        if self.relative_obs:
+            high[13:17] = 2.0  # differences of two points in [-1, 1]^2
+            high[17:19] = 2.0 * math.sqrt(2.0)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
         self.space = None  # built by reset()
 
@@ -249,6 +288,12 @@ class PushBoxEnv(gym.Env):
             ],
             dtype=np.float32,
         )
+        if self.relative_obs:
+            box_minus_agent = obs[4:6] - obs[0:2]
+            goal_minus_box = obs[8:10] - obs[4:6]
+            obs = np.concatenate([obs, box_minus_agent, goal_minus_box,
+                                  [np.hypot(*box_minus_agent), np.hypot(*goal_minus_box)]],
+                                 dtype=np.float32)
         # Bodies cannot leave the arena, so clipping only guards the space's bounds.
         return np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
 
