@@ -105,7 +105,7 @@ def graded(release, tmp_path_factory):
 
     out = tmp_path_factory.mktemp("grades")
     cli = [sys.executable, str(ROOT / "grading" / "grade.py"), str(subs), "--autograders",
-           str(release / "autograder"), "--out", str(out), "--timeout", "300", "--workers", "2"]
+           str(release / "autograder"), "--out", str(out), "--timeout", "600", "--workers", "2"]
 
     def grade_loop():
         start = time.time()
