@@ -264,6 +264,11 @@ class SimulatedHuman:
     - ``delay``: reacts ``delay`` steps after the risk first crosses the threshold;
     - ``noise``: their actions carry Gaussian noise of this standard deviation (and are what
       gets recorded, as on a real robot where the label is what the operator did).
+
+    The gate compares the learner with the noise-free expert, i.e. with what the operator
+    *intends*; so a noisy operator hands back as readily as a precise one, but while it drives,
+    its noise pushes the system into states the learner then mishandles, and a very noisy
+    operator ends up driving most of the time.
     """
 
     def __init__(self, pi_expert, threshold: float = 0.5, release: float | None = None,
