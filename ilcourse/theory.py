@@ -155,17 +155,7 @@ def per_step_error(mdp, pi, pi_expert, horizon: int | None = None, under: str = 
     DAgger's bound (Ross, Gordon & Bagnell 2011, Thm 3.2).
     ``pi_expert`` must be deterministic (one-hot rows).
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    pi = _policy(mdp, pi, T)
-    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
-    if not np.all((pi_e == 0) | (pi_e == 1)):
-        raise ValueError("pi_expert must be deterministic (every row one-hot)")
-    if under not in ("expert", "learner"):
-        raise ValueError(f"under must be 'expert' or 'learner', got {under!r}")
-    d = state_distributions(mdp, pi_e if under == "expert" else pi, T)
-    p_agree = (pi * pi_e).sum(axis=-1)  # pi_t(pi_expert(s) | s), shape (T, S)
-    return float(np.mean(np.sum(d * (1.0 - p_agree), axis=1)))
+    return float(np.mean(per_step_errors(mdp, pi, pi_expert, horizon, under)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -290,7 +280,8 @@ def per_step_errors(mdp, pi, pi_expert, horizon: int | None = None,
     if under not in ("expert", "learner"):
         raise ValueError(f"under must be 'expert' or 'learner', got {under!r}")
     d = state_distributions(mdp, pi_e if under == "expert" else pi, T)
-    return np.sum(d * (1.0 - (pi * pi_e).sum(axis=-1)), axis=1)
+    p_agree = (pi * pi_e).sum(axis=-1)  # pi_t(pi_expert(s) | s), shape (T, S)
+    return np.sum(d * (1.0 - p_agree), axis=1)
 
 
 def bc_gap_decomposition(mdp, pi, pi_expert, horizon: int | None = None) -> dict:
