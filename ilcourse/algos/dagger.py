@@ -137,6 +137,14 @@ def _shift(learner_trajs, data: Transitions, seed: int) -> float:
                                        max_samples=500, seed=seed))
 
 
+def _record_evaluation(history, env, policy, data, eval_episodes, eval_seed, seed):
+    """Append this round's closed-loop success, return and shift to ``history``."""
+    result = evaluate(env, policy, eval_episodes, eval_seed)
+    history["success"].append(result["success"])
+    history["return"].append(result["return"])
+    history["shift"].append(_shift(result["trajectories"], data, seed))
+
+
 def _check_common(n_rounds, episodes_per_round, eval_episodes):
     for name, value in [("n_rounds", n_rounds), ("episodes_per_round", episodes_per_round)]:
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
@@ -236,10 +244,7 @@ def dagger(
         history["learner_steps"].append(pi_mix.learner_steps)
         history["train_loss"].append(fit["train_loss"][fit["best_epoch"] - 1])
         if eval_episodes:
-            result = evaluate(env, policy, eval_episodes, eval_seed)
-            history["success"].append(result["success"])
-            history["return"].append(result["return"])
-            history["shift"].append(_shift(result["trajectories"], data, seed))
+            _record_evaluation(history, env, policy, data, eval_episodes, eval_seed, seed)
         if verbose:
             print(f"round {n}: beta={beta_n:.2f} labels={len(data)} "
                   f"success={history['success'][-1] if eval_episodes else float('nan'):.2f}")
@@ -393,10 +398,7 @@ def hg_dagger(
                                                 for m in masks)))
         history["human_fraction"].append(float(np.mean(np.concatenate(masks))))
         if eval_episodes:
-            result = evaluate(env, policy, eval_episodes, eval_seed)
-            history["success"].append(result["success"])
-            history["return"].append(result["return"])
-            history["shift"].append(_shift(result["trajectories"], data, seed))
+            _record_evaluation(history, env, policy, data, eval_episodes, eval_seed, seed)
         if verbose:
             print(f"round {n}: human labels={len(obs)} total={len(data)}")
     history["data"] = data
