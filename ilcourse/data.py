@@ -34,6 +34,17 @@ def _as_array(name: str, value) -> np.ndarray:
     return arr
 
 
+def _check_trajectories(trajectories) -> list:
+    """``trajectories`` as a non-empty list of Trajectory, or an error naming the bad entry."""
+    trajectories = list(trajectories)
+    if not trajectories:
+        raise ValueError("trajectories must contain at least one Trajectory, got an empty list")
+    for i, traj in enumerate(trajectories):
+        if not isinstance(traj, Trajectory):
+            raise TypeError(f"trajectories[{i}] must be a Trajectory, got {type(traj).__name__}")
+    return trajectories
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """One episode: ``obs`` (T+1, ...), ``acts`` (T, ...), optional ``rews`` (T,), ``infos`` (T dicts).
@@ -117,12 +128,7 @@ class Transitions:
     def from_trajectories(cls, trajectories: Sequence[Trajectory]) -> Transitions:
         """Flatten episodes into (s_t, a_t) pairs, dropping each episode's last observation s_T
         (no action was taken there)."""
-        trajectories = list(trajectories)
-        if not trajectories:
-            raise ValueError("trajectories must contain at least one Trajectory, got an empty list")
-        for i, traj in enumerate(trajectories):
-            if not isinstance(traj, Trajectory):
-                raise TypeError(f"trajectories[{i}] must be a Trajectory, got {type(traj).__name__}")
+        trajectories = _check_trajectories(trajectories)
         obs = np.concatenate([t.obs[:-1] for t in trajectories])
         acts = np.concatenate([t.acts for t in trajectories])
         return cls(obs, acts)
@@ -268,12 +274,7 @@ def _from_json(value):
 def save(path: str | os.PathLike, trajectories: Sequence[Trajectory]) -> Path:
     """Write trajectories to ``path`` (``.npz``, format version ``FORMAT_VERSION``)."""
     path = Path(path)
-    trajectories = list(trajectories)
-    if not trajectories:
-        raise ValueError("trajectories must contain at least one Trajectory, got an empty list")
-    for i, t in enumerate(trajectories):
-        if not isinstance(t, Trajectory):
-            raise TypeError(f"trajectories[{i}] must be a Trajectory, got {type(t).__name__}")
+    trajectories = _check_trajectories(trajectories)
     has_rews = [t.rews is not None for t in trajectories]
     has_infos = [t.infos is not None for t in trajectories]
     infos = [
