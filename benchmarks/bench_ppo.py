@@ -158,56 +158,119 @@ def section_steer(seeds=(0, 1, 2)):
               + f"; process CPU incl. evaluation {cpu:.1f} s", flush=True)
 
 
-def section_reacher(total_steps: int):
+class ReacherCurve:
+    """Learning curve on the Reacher: every ``every`` env steps, the deterministic policy's mean
+    return on ``EVAL_EPISODES``; CPU seconds of training only (the evaluations are subtracted)."""
+
+    def __init__(self, every: int):
+        self.every, self.next_at, self.eval_cpu = every, every, 0.0
+        self.points = []  # (env steps, training CPU s, return)
+        self.start_cpu = time.process_time()
+
+    def record(self, env_steps: int, policy, final: bool = False) -> None:
+        if env_steps < self.next_at and not final:
+            return
+        self.next_at += self.every
+        t0 = time.process_time()
+        training_cpu = t0 - self.start_cpu - self.eval_cpu  # before this evaluation
+        r = evaluate(make_reacher, policy, EVAL_EPISODES).mean_return
+        self.eval_cpu += time.process_time() - t0
+        self.points.append((env_steps, training_cpu, r))
+
+    def seconds_to(self, target: float):
+        """(training CPU s, env steps) of the first evaluation at or above ``target``, or None."""
+        return next(((s, n) for n, s, r in self.points if r >= target), None)
+
+
+def make_reacher():
+    return gym.make("ilcourse/Reacher-v0")
+
+
+def sb3_run(total_steps: int, gamma: float, every: int) -> tuple[ReacherCurve, float]:
+    """SB3 2.9 PPO at its defaults (``gamma`` aside), one thread; returns its curve and CPU s."""
     from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.callbacks import BaseCallback
 
-    print(f"Reacher: SB3 PPO (defaults) for {total_steps} steps, then ours to the same return")
-    make = lambda: gym.make("ilcourse/Reacher-v0")  # noqa: E731
-    t0 = time.process_time()  # CPU seconds, one thread: a shared machine's wall clock would lie
-    model = SB3PPO("MlpPolicy", make(), seed=0, device="cpu", verbose=0)
-    model.learn(total_timesteps=total_steps)
-    sb3_seconds = time.process_time() - t0
+    curve = ReacherCurve(every)
 
-    def sb3_policy(obs):
-        return model.predict(obs, deterministic=True)[0]
+    class Record(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
 
-    sb3_return = evaluate(make, sb3_policy, EVAL_EPISODES).mean_return
-    print(f"  SB3: {sb3_seconds:.0f} CPU s, {total_steps / sb3_seconds:.0f} env steps per CPU s, "
-          f"return {sb3_return:.2f}", flush=True)
-    state = {"hit": None, "eval": 0.0}
+        def _on_rollout_start(self) -> None:  # after each update: trained on num_timesteps steps
+            curve.record(self.num_timesteps, lambda obs: self.model.predict(obs, deterministic=True)[0])
+
+    kwargs = {} if gamma == 0.99 else {"gamma": gamma}  # 0.99 is SB3's default
+    model = SB3PPO("MlpPolicy", make_reacher(), seed=0, device="cpu", verbose=0, **kwargs)
+    model.learn(total_timesteps=total_steps, callback=Record())
+    curve.record(model.num_timesteps, lambda obs: model.predict(obs, deterministic=True)[0], final=True)
+    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu
+
+
+def ours_run(total_steps: int, gamma: float, every: int, seed: int) -> tuple[ReacherCurve, float]:
+    curve = ReacherCurve(every)
 
     def callback(iteration, policy, history):
-        if iteration % 5:
-            return False
-        t0 = time.process_time()
-        r = evaluate(make, policy, EVAL_EPISODES).mean_return
-        state["eval"] += time.process_time() - t0
-        if r >= sb3_return:
-            state["hit"] = (history["cpu_seconds"][-1] - state["eval"] + (time.process_time() - t0),
-                            history["env_steps"][-1], r)
-            return True
-        return False
+        curve.record(history["env_steps"][-1], policy)
 
-    _, h = ppo.train(make, total_steps=total_steps, n_envs=8, n_steps=128, seed=0, callback=callback)
-    rate = h["env_steps"][-1] / max(h["cpu_seconds"][-1] - state["eval"], 1e-9)
-    if state["hit"]:
-        s, n, r = state["hit"]
-        print(f"  ours: {rate:.0f} env steps per CPU s; reached {r:.2f} >= {sb3_return:.2f} after {s:.0f} s "
-              f"({n} steps): {s / sb3_seconds:.2f} of SB3's seconds", flush=True)
-    else:
-        print(f"  ours: {rate:.0f} env steps per CPU s; did not reach {sb3_return:.2f} in {total_steps} "
-              f"steps ({h['cpu_seconds'][-1]:.0f} CPU s; last training-episode return "
-              f"{h['episode_return'][-1]:.2f})", flush=True)
+    policy, history = ppo.train(make_reacher, total_steps=total_steps, n_envs=8, n_steps=128, gamma=gamma,
+                                seed=seed, callback=callback)
+    curve.record(history["env_steps"][-1], policy, final=True)
+    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu
+
+
+def section_reacher(total_steps: int, seeds: int):
+    """SB3 and ours on the Reacher, at SB3's default discount 0.99 and at 0.9, side by side."""
+    from ilcourse.envs.reacher import ReacherEnv, ReacherExpert
+
+    env = ReacherEnv()
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    t0 = time.process_time()
+    for _ in range(20_000):  # the raw env step rate: random torques, unwrapped env
+        if env.step(rng.uniform(-1, 1, 2))[3]:
+            env.reset()
+    raw_rate = 20_000 / (time.process_time() - t0)
+    ret_expert = evaluate(make_reacher, ReacherExpert(env), EVAL_EPISODES).mean_return
+    ret_zero = evaluate(make_reacher, lambda obs: np.zeros(2, np.float32), EVAL_EPISODES).mean_return
+    print(f"Reacher ({total_steps} env steps per run; returns of the deterministic policy on "
+          f"{len(EVAL_EPISODES)} fixed episodes; CPU seconds of training, one thread)")
+    print(f"  raw env: {raw_rate:.0f} random-torque steps per CPU s | expert return {ret_expert:.2f}, "
+          f"zero torque {ret_zero:.2f}")
+    every = 25_000
+    runs = {}
+    for gamma in (0.99, 0.9):
+        runs["SB3", gamma] = [sb3_run(total_steps, gamma, every)]
+        runs["ours", gamma] = [ours_run(total_steps, gamma, every, seed)
+                               for seed in range(seeds if gamma == 0.9 else 1)]
+        for who in ("SB3", "ours"):
+            for i, (curve, cpu) in enumerate(runs[who, gamma]):
+                label = f"{who}, gamma {gamma}" + (f", seed {i}" if len(runs[who, gamma]) > 1 else "")
+                print(f"  {label:22s} {total_steps / cpu:6.0f} env steps per CPU s, {cpu:5.0f} CPU s; "
+                      + "return at " + " ".join(f"{n // 1000}k:{r:.1f}" for n, _, r in curve.points),
+                      flush=True)
+        target = runs["SB3", gamma][0][0].points[-1][2]
+        sb3_cpu = runs["SB3", gamma][0][1]
+        for i, (curve, _) in enumerate(runs["ours", gamma]):
+            hit = curve.seconds_to(target)
+            print(f"  gamma {gamma}: ours (seed {i}) reaches SB3's final {target:.2f} "
+                  + (f"after {hit[0]:.1f} CPU s ({hit[1]} steps) = {hit[0] / sb3_cpu:.3f} of SB3's "
+                     f"{sb3_cpu:.0f} s" if hit else "never"), flush=True)
+    finals = np.array([c.points[-1][2] for c, _ in runs["ours", 0.9]])
+    normalised = (finals - ret_zero) / (ret_expert - ret_zero)
+    print(f"  ours, gamma 0.9, {seeds} seeds: final return {finals.mean():.2f} (min {finals.min():.2f}); "
+          f"normalised (zero torque = 0, expert = 1) {normalised.mean():.3f} (min {normalised.min():.3f})")
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser()
     parser.add_argument("section", nargs="?", default="all", choices=["all", "vector", "steer", "reacher"])
     parser.add_argument("--reacher-steps", type=int, default=300_000)
+    parser.add_argument("--reacher-seeds", type=int, default=5)
     args = parser.parse_args()
     if args.section in ("all", "vector"):
         section_vector()
     if args.section in ("all", "steer"):
         section_steer()
     if args.section in ("all", "reacher"):
-        section_reacher(args.reacher_steps)
+        section_reacher(args.reacher_steps, args.reacher_seeds)

@@ -14,6 +14,7 @@ After the run, the terminal summary adds each notebook's total time (nbval runs 
 one test per cell, so ``--durations`` alone shows cells, not notebooks).
 """
 
+import importlib.util
 import os
 from collections import defaultdict
 from pathlib import Path
@@ -33,6 +34,15 @@ IN_CI = os.environ.get("ILCOURSE_CI") == "1"
 pytest_plugins = ["leftovers"]
 
 INTEGRATION = {"test_lab.py", "test_browser.py", "test_book.py", "test_grading.py", "test_exercises.py"}
+
+
+def load_grading_module(name: str):
+    """``grading/<name>.py`` as a module (the grading scripts are not a package)."""
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(f"grading_{name}", root / "grading" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def skip_or_fail(reason: str):

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from conftest import skip_or_fail
+from conftest import load_grading_module, skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = ROOT / "notebooks"
@@ -34,14 +34,7 @@ if importlib.util.find_spec("otter") is None:
     skip_or_fail("otter-grader is not installed (pip install -e '.[grading]')")
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(f"grading_{name}", ROOT / "grading" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-release_py = _load("release")
+release_py = load_grading_module("release")
 EXERCISE_NOTEBOOKS = release_py.find_exercise_notebooks(NOTEBOOKS)
 
 

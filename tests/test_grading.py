@@ -24,7 +24,7 @@ from pathlib import Path
 import nbformat
 import psutil
 import pytest
-from conftest import skip_or_fail
+from conftest import load_grading_module, skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "tests" / "fixtures" / "grading"
@@ -34,14 +34,9 @@ if importlib.util.find_spec("otter") is None:
     skip_or_fail("otter-grader is not installed (pip install -e '.[grading]')")
 
 
-def _load(name):
-    spec = importlib.util.spec_from_file_location(f"grading_{name}", ROOT / "grading" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-release_py, grade_py, harness_py, sandbox_py = map(_load, ["release", "grade", "harness", "sandbox"])
+release_py, grade_py, harness_py, sandbox_py = map(
+    load_grading_module, ["release", "grade", "harness", "sandbox"]
+)
 
 # Small limits: the fixture's kernel (numpy) needs well under 1.5 GB of address space.
 MEMORY_MB, MAX_OUTPUT_MB = 1500, 4

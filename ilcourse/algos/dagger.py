@@ -137,13 +137,20 @@ def dagger(env, pi_expert, *, n_rounds: int = 8, episodes_per_round: int = 5, be
         history["train_loss"].append(fit["train_loss"][fit["best_epoch"] - 1])
         history["seconds"].append(time.perf_counter() - clock)
         if eval_episodes:
-            result = evaluation.evaluate(env, policy, range(eval_seed, eval_seed + eval_episodes),
-                                         keep_trajectories=True)
-            history["success"].append(result.success_rate)
-            history["return"].append(result.mean_return)
-            history["shift"].append(dataset_shift(result.trajectories, data.obs, seed=seed))
-            bar.set_postfix(labels=len(data), success=result.success_rate)
+            episodes = range(eval_seed, eval_seed + eval_episodes)
+            success = record_evaluation(history, env, policy, data, episodes, seed)
+            bar.set_postfix(labels=len(data), success=success)
             clock += time.perf_counter() - clock - history["seconds"][-1]  # evaluation is not counted
     history["data"] = data
     return policy, history
 
+
+def record_evaluation(history: dict, env, policy, data: Transitions, episodes, seed: int) -> float:
+    """Evaluate ``policy`` on the episode seeds ``episodes`` and append, to ``history``, its
+    ``success`` rate, mean ``return`` and ``shift`` (how far its states are from the training
+    states in ``data``, ``stats.dataset_shift``). Returns the success rate. HG-DAgger shares it."""
+    result = evaluation.evaluate(env, policy, episodes, keep_trajectories=True)
+    history["success"].append(result.success_rate)
+    history["return"].append(result.mean_return)
+    history["shift"].append(dataset_shift(result.trajectories, data.obs, seed=seed))
+    return result.success_rate

@@ -24,10 +24,9 @@ from collections import deque
 import numpy as np
 from tqdm.auto import tqdm
 
-from ilcourse import evaluation
 from ilcourse.algos import bc
+from ilcourse.algos.dagger import record_evaluation
 from ilcourse.data import Trajectory, Transitions
-from ilcourse.stats import dataset_shift
 from ilcourse.utils import check_int, check_number, check_positive, check_positive_int
 
 
@@ -183,10 +182,6 @@ def hg_dagger(env, human: SimulatedHuman, initial_data: Transitions, *, n_rounds
                                                 for m in masks)))
         history["human_fraction"].append(float(np.mean(np.concatenate(masks))))
         if eval_episodes:
-            result = evaluation.evaluate(env, policy, range(eval_seed, eval_seed + eval_episodes),
-                                         keep_trajectories=True)
-            history["success"].append(result.success_rate)
-            history["return"].append(result.mean_return)
-            history["shift"].append(dataset_shift(result.trajectories, data.obs, seed=seed))
+            record_evaluation(history, env, policy, data, range(eval_seed, eval_seed + eval_episodes), seed)
     history["data"] = data
     return policy, history

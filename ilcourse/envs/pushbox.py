@@ -55,23 +55,14 @@ import numpy as np
 import pymunk
 
 from ilcourse.envs import check_state
+from ilcourse.envs.arena import (
+    SIDES,
+    add_static_arena,
+    blocked_wall,  # noqa: F401  (re-exported: pushbox.blocked_wall)
+    draw_arena,
+    draw_disk,
+)
 from ilcourse.utils import check_finite_array
-
-SIDES = ("left", "right")
-
-
-def blocked_wall(obstacle_xy, goal_xy, side: str) -> tuple[np.ndarray, np.ndarray]:
-    """The blocking wall's segment (start, end): from the obstacle centre to the arena edge,
-    on ``side`` of the direction obstacle -> goal. A pure function of the observation, so a
-    replay can redraw the wall from ``obs`` alone."""
-    obstacle_xy = np.asarray(obstacle_xy, dtype=np.float64)
-    u = np.asarray(goal_xy, dtype=np.float64) - obstacle_xy
-    u /= np.linalg.norm(u)
-    n = np.array([-u[1], u[0]]) * (1.0 if side == "left" else -1.0)
-    # Distance along n to the arena edge |x| = 1 or |y| = 1, whichever comes first.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.min(np.where(n != 0, (np.sign(n) - obstacle_xy) / n, np.inf))
-    return obstacle_xy.copy(), obstacle_xy + t * n
 
 
 class PushBoxEnv(gym.Env):
@@ -187,23 +178,7 @@ class PushBoxEnv(gym.Env):
         space.gravity = (0.0, 0.0)  # top-down: the floor is the xy plane
         space.collision_slop = 0.001  # the default (0.1) is for pixel units, ours are ~1
 
-        lo, hi = self.arena_bounds
-        w = self.wall_radius
-        corners = [(lo - w, lo - w), (hi + w, lo - w), (hi + w, hi + w), (lo - w, hi + w)]
-        for i in range(4):
-            edge = pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], w)
-            edge.friction = 0.5
-            space.add(edge)
-        self.wall = None
-        if obstacle_xy is not None:
-            disk = pymunk.Circle(space.static_body, self.obstacle_radius, tuple(obstacle_xy))
-            disk.friction = 0.5
-            space.add(disk)
-            if self.blocked_side is not None:
-                self.wall = blocked_wall(obstacle_xy, goal_xy, self.blocked_side)
-                seg = pymunk.Segment(space.static_body, tuple(self.wall[0]), tuple(self.wall[1]), w)
-                seg.friction = 0.5
-                space.add(seg)
+        self.wall = add_static_arena(space, self, obstacle_xy, goal_xy, friction=0.5)
 
         # Infinite moment: the disk does not spin, so contact friction drags the box sideways.
         self.agent = pymunk.Body(self.agent_mass, math.inf)
@@ -399,24 +374,7 @@ class PushBoxEnv(gym.Env):
         of the image is y = +1. Goal green, obstacle and walls grey, box blue, agent red."""
         if self.render_mode != "rgb_array" or self.space is None:
             return None
-        n = self.render_size
-        lo, hi = self.arena_bounds
-        centres = lo + (np.arange(n) + 0.5) * (hi - lo) / n
-        x, y = np.meshgrid(centres, centres[::-1])  # row 0 is the top of the arena
-        img = np.full((n, n, 3), 235, dtype=np.uint8)
-
-        def disk(centre, radius, colour):
-            img[(x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2] = colour
-
-        disk(self.goal, self.goal_tolerance, (120, 200, 120))
-        if self.obstacle_xy is not None:
-            disk(self.obstacle_xy, self.obstacle_radius, (110, 110, 110))
-        if self.wall is not None:
-            p, q = self.wall
-            d = q - p
-            s = np.clip(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / (d @ d), 0.0, 1.0)
-            dist2 = (x - p[0] - s * d[0]) ** 2 + (y - p[1] - s * d[1]) ** 2
-            img[dist2 <= max(self.wall_radius, (hi - lo) / n) ** 2] = (60, 60, 60)
+        img, x, y = draw_arena(self)
         # Rotated square: a pixel is inside when its box-frame coordinates are within s/2.
         bx, by = self.box.position
         c, s_ = math.cos(self.box.angle), math.sin(self.box.angle)
@@ -424,7 +382,7 @@ class PushBoxEnv(gym.Env):
         v = -(x - bx) * s_ + (y - by) * c
         half = self.box_size / 2
         img[(np.abs(u) <= half) & (np.abs(v) <= half)] = (70, 110, 210)
-        disk(self.agent.position, self.agent_radius, (220, 60, 60))
+        draw_disk(img, x, y, self.agent.position, self.agent_radius, (220, 60, 60))
         return img
 
 

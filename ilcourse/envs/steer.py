@@ -17,7 +17,7 @@ World (arena units, y points UP, the arena is the square [-1, 1] x [-1, 1]):
   and goal (jittered by up to 0.03 across the line), so the agent must go round one side;
 - ``blocked_side='left'`` (or ``'right'``) adds a wall from the obstacle to the arena edge on
   that side (left = counter-clockwise of the direction obstacle -> goal, as in PushBox:
-  ``ilcourse.envs.pushbox.blocked_wall``), so only the other side is open.
+  ``ilcourse.envs.arena.blocked_wall``), so only the other side is open.
 
 Episode: ``reset(seed=s)`` draws the layout from ``s`` (same seed, same episode, bit for bit).
 The reward is ``r_t = -||agent_{t+1} - goal||``. ``info['is_success']`` is set on every step
@@ -52,7 +52,7 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
-from ilcourse.envs.pushbox import SIDES, blocked_wall
+from ilcourse.envs.arena import SIDES, add_static_arena, draw_arena, draw_disk
 from ilcourse.utils import check_finite_array
 
 
@@ -139,17 +139,7 @@ class SteerEnv(gym.Env):
         space = pymunk.Space()
         space.gravity = (0.0, 0.0)
         space.collision_slop = 0.001
-        lo, hi = self.arena_bounds
-        w = self.wall_radius
-        corners = [(lo - w, lo - w), (hi + w, lo - w), (hi + w, hi + w), (lo - w, hi + w)]
-        for i in range(4):
-            space.add(pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], w))
-        self.wall = None
-        if self.obstacle_xy is not None:
-            space.add(pymunk.Circle(space.static_body, self.obstacle_radius, tuple(self.obstacle_xy)))
-            if self.blocked_side is not None:
-                self.wall = blocked_wall(self.obstacle_xy, self.goal, self.blocked_side)
-                space.add(pymunk.Segment(space.static_body, tuple(self.wall[0]), tuple(self.wall[1]), w))
+        self.wall = add_static_arena(space, self, self.obstacle_xy, self.goal)
         self.agent = pymunk.Body(self.agent_mass, math.inf)  # a disk that does not spin
         self.agent.position = tuple(float(x) for x in agent_xy)
         self.agent.velocity = tuple(float(v) for v in agent_vel)
@@ -271,25 +261,8 @@ class SteerEnv(gym.Env):
         """An RGB image, top of the image is y = +1. Goal green, obstacle and wall grey, agent red."""
         if self.render_mode != "rgb_array" or self.space is None:
             return None
-        n = self.render_size
-        lo, hi = self.arena_bounds
-        centres = lo + (np.arange(n) + 0.5) * (hi - lo) / n
-        x, y = np.meshgrid(centres, centres[::-1])
-        img = np.full((n, n, 3), 235, dtype=np.uint8)
-
-        def disk(centre, radius, colour):
-            img[(x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2] = colour
-
-        disk(self.goal, self.goal_tolerance, (120, 200, 120))
-        if self.obstacle_xy is not None:
-            disk(self.obstacle_xy, self.obstacle_radius, (110, 110, 110))
-        if self.wall is not None:
-            p, q = self.wall
-            d = q - p
-            s = np.clip(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / (d @ d), 0.0, 1.0)
-            dist2 = (x - p[0] - s * d[0]) ** 2 + (y - p[1] - s * d[1]) ** 2
-            img[dist2 <= max(self.wall_radius, (hi - lo) / n) ** 2] = (60, 60, 60)
-        disk(self.agent.position, self.agent_radius, (220, 60, 60))
+        img, x, y = draw_arena(self)
+        draw_disk(img, x, y, self.agent.position, self.agent_radius, (220, 60, 60))
         return img
 
 

@@ -228,7 +228,7 @@ def pushbox_shapes(env, obs) -> list[Shape]:
             )
         )
         if getattr(base, "blocked_side", None) is not None:
-            from ilcourse.envs.pushbox import blocked_wall
+            from ilcourse.envs.arena import blocked_wall
 
             start, end = blocked_wall(obstacle_xy[0], goal_xy[0], base.blocked_side)
             shapes.append(_wall("blocked_wall", start, end, base.wall_radius, h, shared=False))

@@ -1,0 +1,75 @@
+"""The top-down arena PushBox and Steer share: its walls, the obstacle, the wall that blocks one
+side of it, and the numpy drawing of all three (both envs add their own moving bodies).
+
+Arena units, y points UP; the arena is the square ``[lo, hi]^2`` (``env.arena_bounds``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pymunk
+
+SIDES = ("left", "right")
+
+
+def blocked_wall(obstacle_xy, goal_xy, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """The blocking wall's segment (start, end): from the obstacle centre to the arena edge,
+    on ``side`` of the direction obstacle -> goal. A pure function of the observation, so a
+    replay can redraw the wall from ``obs`` alone."""
+    obstacle_xy = np.asarray(obstacle_xy, dtype=np.float64)
+    u = np.asarray(goal_xy, dtype=np.float64) - obstacle_xy
+    u /= np.linalg.norm(u)
+    n = np.array([-u[1], u[0]]) * (1.0 if side == "left" else -1.0)
+    # Distance along n to the arena edge |x| = 1 or |y| = 1, whichever comes first.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.min(np.where(n != 0, (np.sign(n) - obstacle_xy) / n, np.inf))
+    return obstacle_xy.copy(), obstacle_xy + t * n
+
+
+def add_static_arena(space: pymunk.Space, env, obstacle_xy, goal_xy, friction: float = 0.0):
+    """Add the four edges, the obstacle (if ``obstacle_xy`` is not None) and the blocking wall
+    (if ``env.blocked_side`` is set) to ``space`` as static shapes with ``friction``; return the
+    wall's segment (start, end) or None. ``env`` supplies the geometry: ``arena_bounds``,
+    ``wall_radius``, ``obstacle_radius``, ``blocked_side``."""
+    lo, hi = env.arena_bounds
+    w = env.wall_radius
+    static = []
+    corners = [(lo - w, lo - w), (hi + w, lo - w), (hi + w, hi + w), (lo - w, hi + w)]
+    for i in range(4):
+        static.append(pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], w))
+    wall = None
+    if obstacle_xy is not None:
+        static.append(pymunk.Circle(space.static_body, env.obstacle_radius, tuple(obstacle_xy)))
+        if env.blocked_side is not None:
+            wall = blocked_wall(obstacle_xy, goal_xy, env.blocked_side)
+            static.append(pymunk.Segment(space.static_body, tuple(wall[0]), tuple(wall[1]), w))
+    for shape in static:
+        shape.friction = friction
+        space.add(shape)
+    return wall
+
+
+def draw_arena(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An RGB image (uint8, ``env.render_size`` square; row 0 is y = hi) of the goal (green), the
+    obstacle and the blocking wall (greys), and the pixel-centre grids ``x``, ``y`` the caller
+    draws its own bodies with. Plain numpy: no display or OpenGL needed."""
+    n = env.render_size
+    lo, hi = env.arena_bounds
+    centres = lo + (np.arange(n) + 0.5) * (hi - lo) / n
+    x, y = np.meshgrid(centres, centres[::-1])  # row 0 is the top of the arena
+    img = np.full((n, n, 3), 235, dtype=np.uint8)
+    draw_disk(img, x, y, env.goal, env.goal_tolerance, (120, 200, 120))
+    if env.obstacle_xy is not None:
+        draw_disk(img, x, y, env.obstacle_xy, env.obstacle_radius, (110, 110, 110))
+    if env.wall is not None:
+        p, q = env.wall
+        d = q - p
+        s = np.clip(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / (d @ d), 0.0, 1.0)
+        dist2 = (x - p[0] - s * d[0]) ** 2 + (y - p[1] - s * d[1]) ** 2
+        img[dist2 <= max(env.wall_radius, (hi - lo) / n) ** 2] = (60, 60, 60)  # at least a pixel wide
+    return img, x, y
+
+
+def draw_disk(img, x, y, centre, radius, colour) -> None:
+    """Colour the pixels of ``img`` whose centres (``x``, ``y``) lie within ``radius`` of ``centre``."""
+    img[(x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2] = colour
