@@ -1,7 +1,7 @@
 """Our PPO (and GAIL on it) measured side by side: env step rates, seconds to 0.9 of the expert's
 normalised return on the fast task, and Stable-Baselines3's PPO against ours on the Reacher.
 
-    .venv/bin/python benchmarks/bench_ppo.py [steer|vector|reacher|all] [--reacher-steps 300000]
+    .venv/bin/python benchmarks/bench_ppo.py [steer|vector|reacher|all] [--reacher-steps 300000] [--reacher-seeds 5]
 
 - ``vector``: Steer env steps per second: one env alone; 8 copies stepped by a plain loop (what
   ``ppo.train`` does); Gymnasium's ``SyncVectorEnv``; ``AsyncVectorEnv`` (one process per copy).
@@ -9,9 +9,11 @@ normalised return on the fast task, and Stable-Baselines3's PPO against ours on 
   steps per second and seconds (CPU, training only) until the deterministic policy's normalised
   return (random policy = 0, expert = 1, on 20 fixed episode seeds, checked every 2 iterations)
   first reaches 0.9.
-- ``reacher``: SB3 2.9 PPO at its defaults for ``--reacher-steps`` env steps, its final mean
-  return (deterministic, 20 episodes); then our PPO until it reaches that return: seconds of both.
-  Both on one thread (torch.set_num_threads(1)).
+- ``reacher``: the raw env step rate; then SB3 2.9 PPO at its defaults and ours, at SB3's default
+  discount 0.99 and at 0.9 (the only change), ``--reacher-steps`` env steps each: learning curves,
+  training env steps per CPU second, the CPU seconds ours needs to reach SB3's final return, and
+  the final policies on 100 held-out episodes (ours over ``--reacher-seeds`` seeds). One thread
+  (torch.set_num_threads(1)). About 8 minutes.
 
 Measured (2026-12-15, CPU seconds of one thread; the machine was shared by ~20 processes, so the
 wall clock was 10-40x the CPU time and the step rates below are CPU-time rates):
@@ -23,12 +25,19 @@ wall clock was 10-40x the CPU time and the step rates below are CPU-time rates):
       (12800 / 14848 / 10752 env steps), ~5.8-6.4k training env steps per CPU second.
     steer, GAIL from 4 demonstrations, seeds 0/1/2: after 13.7 / 15.6 / 9.0 CPU s (30208 / 32256 /
       24064 env steps), ~2.1-2.7k training env steps per CPU second.
-    reacher (2026-12-15, machine at load ~3): SB3 PPO at its defaults, 300k steps in 200 CPU s
-      (1502 env steps per CPU s), final return -16.40; ours trains at 19291 env steps per CPU s
-      (12.8x) and its policy is at -15.40 at the first check (6144 steps, < 1 s). The ratio the
-      issue asks for (ours <= 1/5 of SB3's seconds) is met, but trivially: SB3's return after 300k
-      steps is no better than a fresh, low-variance policy's, so this row compares throughput, not
-      learning. A learning curve of ours on the Reacher to the expert's -2.1 is not measured here.
+    reacher (2026-12-15, idle machine, 300k env steps per run, one thread; `reacher` section):
+      raw env 97k random-torque steps per CPU s; our training loop 16-17.7k env steps per CPU s (the
+      batched forward pass and the update cost the rest); SB3 1.8k (9.5x slower per step).
+      Expert -1.89 (success 1.00), random torques -25.09, zero torque -23.37 (100 held-out episodes).
+      gamma 0.99 (SB3's default): NEITHER learns to reach in 300k steps. SB3 -25.9 at 26k -> -16.4 at
+        301k (169 CPU s); ours stalls near -15 (-15.4 at 299k, 18 s); held-out success 0.00 and 0.01.
+        (Not GAE's lambda: ours at gamma 0.99, lambda 0.8 also stalls, -15.5 at 300k.)
+      gamma 0.9 (the one change): SB3 -4.17 at 301k (166 CPU s), held-out return -4.88 [-5.72, -4.16],
+        normalised 0.871 [0.835, 0.902], success 0.36 [0.27, 0.45] (1 seed: SB3 is 10x slower).
+        Ours, 5 seeds: SB3's final -4.17 first reached after 10.1-14.2 CPU s (175-251k steps) =
+        0.061-0.086 of SB3's seconds (the issue's bar: <= 1/5); held-out return -2.98 [-3.21, -2.80],
+        normalised 0.953 [0.943, 0.961], success 0.756 [0.702, 0.814] (two-level bootstrap, 5 seeds x
+        100 episodes). Curves (deterministic return on 20 episodes every 25k steps) printed per run.
 """
 
 from __future__ import annotations
@@ -44,10 +53,11 @@ import ilcourse  # noqa: F401  (registers the ids)
 from ilcourse.algos import gail, ppo
 from ilcourse.data import Transitions, rollout
 from ilcourse.envs.steer import SteerEnv, SteerExpert
-from ilcourse.evaluation import evaluate
+from ilcourse.evaluation import bootstrap_ci, evaluate
 
 torch.set_num_threads(1)
 EVAL_EPISODES = range(20)
+FINAL_EPISODES = range(1000, 1100)  # the Reacher's final policies: episodes no curve point saw
 
 
 class RandomPolicy:
@@ -126,6 +136,15 @@ def normalised_return_tracker(make, expert, label):
     return callback, state
 
 
+def report_hit(history, state, cpu):
+    """Print a run's training throughput and when it first reached 0.9 (``normalised_return_tracker``)."""
+    hit = state["hit"]
+    rate = history["env_steps"][-1] / max(history["cpu_seconds"][-1] - state["eval_seconds"], 1e-9)
+    print(f"    {rate:6.0f} training env steps per CPU second; 0.9 reached after "
+          + (f"{hit[0]:.1f} CPU s ({hit[1]} env steps)" if hit else "never (100k steps)")
+          + f"; process CPU incl. evaluation {cpu:.1f} s", flush=True)
+
+
 def section_steer(seeds=(0, 1, 2)):
     print("Steer: CPU seconds (training only, one thread) to 0.9 normalised return")
     make = SteerEnv
@@ -133,12 +152,7 @@ def section_steer(seeds=(0, 1, 2)):
         cb, st = normalised_return_tracker(make, SteerExpert(SteerEnv()), f"PPO, true reward, seed {seed}")
         t0 = time.process_time()
         _, h = ppo.train(make, total_steps=100_000, seed=seed, callback=cb)
-        cpu = time.process_time() - t0
-        hit = st["hit"]
-        rate = h["env_steps"][-1] / max(h["cpu_seconds"][-1] - st["eval_seconds"], 1e-9)
-        print(f"    {rate:6.0f} training env steps per CPU second; 0.9 reached after "
-              + (f"{hit[0]:.1f} CPU s ({hit[1]} env steps)" if hit else "never (100k steps)")
-              + f"; process CPU incl. evaluation {cpu:.1f} s", flush=True)
+        report_hit(h, st, time.process_time() - t0)
     make_abs = lambda: SteerEnv(absorbing_goal=True)  # noqa: E731
     layout = SteerEnv.OBS_LAYOUT
     features = np.r_[np.arange(14)[layout["agent_vel"]], np.arange(14)[layout["goal_minus_agent"]],
@@ -150,12 +164,7 @@ def section_steer(seeds=(0, 1, 2)):
         t0 = time.process_time()
         _, h = gail.train(make_abs, data, total_steps=100_000, seed=seed, disc_features=features,
                           ppo_kwargs={"n_epochs": 10, "n_minibatches": 4, "callback": cb})
-        cpu = time.process_time() - t0
-        hit = st["hit"]
-        rate = h["env_steps"][-1] / max(h["cpu_seconds"][-1] - st["eval_seconds"], 1e-9)
-        print(f"    {rate:6.0f} training env steps per CPU second; 0.9 reached after "
-              + (f"{hit[0]:.1f} CPU s ({hit[1]} env steps)" if hit else "never (100k steps)")
-              + f"; process CPU incl. evaluation {cpu:.1f} s", flush=True)
+        report_hit(h, st, time.process_time() - t0)
 
 
 class ReacherCurve:
@@ -186,8 +195,8 @@ def make_reacher():
     return gym.make("ilcourse/Reacher-v0")
 
 
-def sb3_run(total_steps: int, gamma: float, every: int) -> tuple[ReacherCurve, float]:
-    """SB3 2.9 PPO at its defaults (``gamma`` aside), one thread; returns its curve and CPU s."""
+def sb3_run(total_steps: int, gamma: float, every: int):
+    """SB3 2.9 PPO at its defaults (``gamma`` aside), one thread: (curve, training CPU s, policy)."""
     from stable_baselines3 import PPO as SB3PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -203,11 +212,15 @@ def sb3_run(total_steps: int, gamma: float, every: int) -> tuple[ReacherCurve, f
     kwargs = {} if gamma == 0.99 else {"gamma": gamma}  # 0.99 is SB3's default
     model = SB3PPO("MlpPolicy", make_reacher(), seed=0, device="cpu", verbose=0, **kwargs)
     model.learn(total_timesteps=total_steps, callback=Record())
-    curve.record(model.num_timesteps, lambda obs: model.predict(obs, deterministic=True)[0], final=True)
-    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu
+    def policy(obs):
+        return model.predict(obs, deterministic=True)[0]
+
+    curve.record(model.num_timesteps, policy, final=True)
+    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu, policy
 
 
-def ours_run(total_steps: int, gamma: float, every: int, seed: int) -> tuple[ReacherCurve, float]:
+def ours_run(total_steps: int, gamma: float, every: int, seed: int):
+    """ilcourse's PPO (its defaults, 8 copies x 128 steps per batch): (curve, training CPU s, policy)."""
     curve = ReacherCurve(every)
 
     def callback(iteration, policy, history):
@@ -216,7 +229,7 @@ def ours_run(total_steps: int, gamma: float, every: int, seed: int) -> tuple[Rea
     policy, history = ppo.train(make_reacher, total_steps=total_steps, n_envs=8, n_steps=128, gamma=gamma,
                                 seed=seed, callback=callback)
     curve.record(history["env_steps"][-1], policy, final=True)
-    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu
+    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu, policy
 
 
 def section_reacher(total_steps: int, seeds: int):
@@ -231,12 +244,15 @@ def section_reacher(total_steps: int, seeds: int):
         if env.step(rng.uniform(-1, 1, 2))[3]:
             env.reset()
     raw_rate = 20_000 / (time.process_time() - t0)
-    ret_expert = evaluate(make_reacher, ReacherExpert(env), EVAL_EPISODES).mean_return
-    ret_zero = evaluate(make_reacher, lambda obs: np.zeros(2, np.float32), EVAL_EPISODES).mean_return
+    expert = evaluate(make_reacher, ReacherExpert(env), FINAL_EPISODES)
+    ret_expert = expert.mean_return
+    ret_random = evaluate(make_reacher, RandomPolicy(env.action_space), FINAL_EPISODES).mean_return
+    ret_zero = evaluate(make_reacher, lambda obs: np.zeros(2, np.float32), FINAL_EPISODES).mean_return
     print(f"Reacher ({total_steps} env steps per run; returns of the deterministic policy on "
           f"{len(EVAL_EPISODES)} fixed episodes; CPU seconds of training, one thread)")
-    print(f"  raw env: {raw_rate:.0f} random-torque steps per CPU s | expert return {ret_expert:.2f}, "
-          f"zero torque {ret_zero:.2f}")
+    print(f"  raw env: {raw_rate:.0f} random-torque steps per CPU s | on {len(FINAL_EPISODES)} other "
+          f"episodes: expert return {ret_expert:.2f} (success {expert.success_rate:.2f}), random torques "
+          f"{ret_random:.2f}, zero torque {ret_zero:.2f}")
     every = 25_000
     runs = {}
     for gamma in (0.99, 0.9):
@@ -244,22 +260,28 @@ def section_reacher(total_steps: int, seeds: int):
         runs["ours", gamma] = [ours_run(total_steps, gamma, every, seed)
                                for seed in range(seeds if gamma == 0.9 else 1)]
         for who in ("SB3", "ours"):
-            for i, (curve, cpu) in enumerate(runs[who, gamma]):
+            for i, (curve, cpu, _) in enumerate(runs[who, gamma]):
                 label = f"{who}, gamma {gamma}" + (f", seed {i}" if len(runs[who, gamma]) > 1 else "")
                 print(f"  {label:22s} {total_steps / cpu:6.0f} env steps per CPU s, {cpu:5.0f} CPU s; "
                       + "return at " + " ".join(f"{n // 1000}k:{r:.1f}" for n, _, r in curve.points),
                       flush=True)
         target = runs["SB3", gamma][0][0].points[-1][2]
         sb3_cpu = runs["SB3", gamma][0][1]
-        for i, (curve, _) in enumerate(runs["ours", gamma]):
+        for i, (curve, _, _) in enumerate(runs["ours", gamma]):
             hit = curve.seconds_to(target)
             print(f"  gamma {gamma}: ours (seed {i}) reaches SB3's final {target:.2f} "
                   + (f"after {hit[0]:.1f} CPU s ({hit[1]} steps) = {hit[0] / sb3_cpu:.3f} of SB3's "
                      f"{sb3_cpu:.0f} s" if hit else "never"), flush=True)
-    finals = np.array([c.points[-1][2] for c, _ in runs["ours", 0.9]])
-    normalised = (finals - ret_zero) / (ret_expert - ret_zero)
-    print(f"  ours, gamma 0.9, {seeds} seeds: final return {finals.mean():.2f} (min {finals.min():.2f}); "
-          f"normalised (zero torque = 0, expert = 1) {normalised.mean():.3f} (min {normalised.min():.3f})")
+    print(f"  final policies on {len(FINAL_EPISODES)} other episodes (95% bootstrap intervals; over seeds "
+          f"and episodes for ours; normalised return: random torques = 0, expert = 1):")
+    for (who, gamma), group in runs.items():
+        results = [evaluate(make_reacher, policy, FINAL_EPISODES) for _, _, policy in group]
+        returns = np.stack([r.returns for r in results])
+        success = np.stack([r.success.astype(float) for r in results])
+        normalised = bootstrap_ci((returns - ret_random) / (ret_expert - ret_random))
+        print(f"    {who:4s} gamma {gamma:<4} ({len(group)} seed{'s' * (len(group) > 1)}): return "
+              f"{bootstrap_ci(returns)}, normalised {normalised}, success {bootstrap_ci(success)}",
+              flush=True)
 
 
 if __name__ == "__main__":

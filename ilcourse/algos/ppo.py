@@ -154,7 +154,10 @@ def train(
         total_steps: environment steps in all (summed over the copies).
         n_envs, n_steps: env copies stepped in lockstep, and steps per copy per iteration
             (batch = n_envs * n_steps transitions per update).
-        gamma, gae_lambda: the discount gamma and GAE's lambda, both in [0, 1].
+        gamma, gae_lambda: the discount gamma and GAE's lambda, both in [0, 1]. The default 0.99
+            suits Steer's short episodes; on the Reacher (dense distance reward, 100 steps) use
+            gamma = 0.9: at 0.99 neither this PPO nor SB3's learns to reach in 300k steps, at 0.9
+            this one gets ~0.94 of the expert's normalised return (``benchmarks/bench_ppo.py reacher``).
         n_epochs, n_minibatches: passes over each batch, and minibatches per pass (10 gradient
             steps per batch: on Steer as sample-efficient as CleanRL's 10 x 32 and ~2x cheaper).
         clip_coef: epsilon of the clipped surrogate. ent_coef, vf_coef: c_H and c_v.
