@@ -6,6 +6,12 @@ process vs Gymnasium's AsyncVectorEnv (one inter-process round trip per STEP).
 Prints steps per second of each way and the ratios, measured side by side in one run. On an idle
 2-core machine the 2-worker ratio approaches 2 (episodes are independent); on a loaded one it
 shows what the load leaves.
+
+Measured 2026-12-15 on the idle 2-core machine (load ~1.5 from the shell): with the default 400
+episodes (18,608 steps, 0.5-0.7 s a run, so starting the workers weighs) 2 workers / 1 = 1.34x;
+with ``--episodes 3000`` (140,616 steps) 27.2k -> 44.7k steps/s = 1.65x. Whole episodes per
+process vs AsyncVectorEnv on the Reacher: 6.9x (400) and 9.2x (3000). (Under load ~15 the session
+before measured 0.79-0.92x for 2 workers and 2.8-3.8x against AsyncVectorEnv.)
 """
 
 from __future__ import annotations
