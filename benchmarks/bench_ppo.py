@@ -1,7 +1,8 @@
 """Our PPO (and GAIL on it) measured side by side: env step rates, seconds to 0.9 of the expert's
 normalised return on the fast task, and Stable-Baselines3's PPO against ours on the Reacher.
 
-    .venv/bin/python benchmarks/bench_ppo.py [steer|vector|reacher|all] [--reacher-steps 300000] [--reacher-seeds 5]
+    .venv/bin/python benchmarks/bench_ppo.py [steer|vector|reacher|all]
+        [--reacher-steps 300000] [--reacher-seeds 5]
 
 - ``vector``: Steer env steps per second: one env alone; 8 copies stepped by a plain loop (what
   ``ppo.train`` does); Gymnasium's ``SyncVectorEnv``; ``AsyncVectorEnv`` (one process per copy).
