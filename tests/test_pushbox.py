@@ -119,12 +119,51 @@ def test_out_of_range_actions_are_clipped():
         obs_a, *_ = env_a.step(np.array([7.0, -3.0]))
         obs_b, *_ = env_b.step(np.array([1.0, -1.0]))
         assert obs_a.tobytes() == obs_b.tobytes()
-    # Free motion at full speed: the agent moves max_speed * dt per step along each axis.
+    # Free motion at full speed: the drive joint brings the agent to the commanded velocity in
+    # one physics step (pymunk moves bodies before it solves the joints: that step moves it by 0),
+    # so the first env step covers (substeps - 1) / substeps of max_speed * dt, later ones all of it.
     env = PushBoxEnv()
     obs0, _ = env.reset(seed=2)
     obs1, *_ = env.step(np.array([0.0, 1.0]))
+    obs2, *_ = env.step(np.array([0.0, 1.0]))
     step = env.max_speed * env.dt
-    np.testing.assert_allclose(obs1[L["agent_xy"]] - obs0[L["agent_xy"]], [0, step], atol=1e-6)
+    first = step * (env.substeps - 1) / env.substeps
+    np.testing.assert_allclose(obs1[L["agent_xy"]] - obs0[L["agent_xy"]], [0, first], atol=1e-6)
+    np.testing.assert_allclose(obs2[L["agent_xy"]] - obs1[L["agent_xy"]], [0, step], atol=1e-6)
+    np.testing.assert_allclose(obs2[L["agent_vel"]], [0, 1], atol=1e-6)
+
+
+@pytest.mark.parametrize("target", ["arena edge", "obstacle", "blocking wall"])
+def test_static_shapes_stop_the_agent(target):
+    """Driven straight at a static shape for 10 s, the disk sinks less than 0.02 into it (measured:
+    at most 0.008): the walls hold. (When the velocity was imposed on the body directly, the disk
+    went 0.05-0.09 into the wall and the obstacle and through the arena's edge, out of the arena.)"""
+    env = PushBoxEnv(obstacle=True, blocked_side="left")
+    worst = -np.inf
+    for seed in range(5):
+        env.reset(seed=seed)
+        for _ in range(100):
+            p = np.array(env.agent.position)
+            if target == "arena edge":
+                aim = np.array([p[0], 2.0])
+            elif target == "obstacle":
+                aim = env.obstacle_xy
+            else:  # the point of the wall segment nearest to the agent
+                a, b = env.wall
+                u = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+                aim = a + u * (b - a)
+            env.step((aim - p) / np.linalg.norm(aim - p))
+            p = np.array(env.agent.position)
+            if target == "arena edge":
+                depth = p[1] + env.agent_radius - env.arena_bounds[1]
+            elif target == "obstacle":
+                depth = env.obstacle_radius + env.agent_radius - np.linalg.norm(p - env.obstacle_xy)
+            else:
+                u = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+                depth = env.wall_radius + env.agent_radius - np.linalg.norm(p - (a + u * (b - a)))
+            worst = max(worst, depth)
+    assert worst < 0.02, f"the agent sank {worst:.3f} arena units into the {target}"
+    assert worst > -0.01, f"the agent never reached the {target} (closest gap {-worst:.3f}): test is wrong"
 
 
 def test_constructor_errors():

@@ -8,7 +8,8 @@ World (units are arena units, y points UP, the arena is the square [-1, 1] x [-1
 
 - the agent is a disk of radius ``agent_radius``, velocity-controlled: the action ``a`` in
   [-1, 1]^2 is the commanded velocity ``max_speed * a`` (out-of-range components are CLIPPED
-  to [-1, 1]; wrong shape, NaN or inf raise ValueError);
+  to [-1, 1]; wrong shape, NaN or inf raise ValueError). A joint with a bounded force
+  (``drive_force``) drags the disk at that velocity, so walls and the obstacle stop it;
 - the box is a square of side ``box_size``; its friction against the floor is a pivot joint
   and a gear joint to the static floor with bounded force (pymunk's "tank" example), so the
   box stops as soon as nobody pushes it;
@@ -116,6 +117,10 @@ class PushBoxEnv(gym.Env):
     dt = 0.1  # seconds per env step
     substeps = 5  # physics steps per env step
     agent_mass = 10.0  # heavy, so the commanded velocity wins against the box
+    # Reaching v_max from rest within one physics step needs agent_mass * max_speed / h = 250;
+    # twice that drives the disk at the commanded velocity while it pushes the box (whose floor
+    # friction is floor_force = 2), and stays finite so that static contacts win.
+    drive_force = 500.0
     box_mass = 0.5
     floor_force = 2.0  # max friction force of the floor on the box
     floor_torque = 0.05  # max friction torque of the floor on the box
@@ -186,6 +191,15 @@ class PushBoxEnv(gym.Env):
         agent_shape = pymunk.Circle(self.agent, self.agent_radius)
         agent_shape.friction = 0.8
         space.add(self.agent, agent_shape)
+        # Velocity control through a joint (pymunk's "tank" idiom, as in Steer): a kinematic
+        # control body moves at the commanded velocity and drags the agent with a BOUNDED force.
+        # (Setting agent.velocity before every physics step overrode the contact impulses: a
+        # disk driven at a wall went through it and left the arena.)
+        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.control.position = self.agent.position
+        drive = pymunk.PivotJoint(self.control, self.agent, (0.0, 0.0), (0.0, 0.0))
+        drive.max_bias, drive.max_force = 0.0, self.drive_force
+        space.add(self.control, drive)
 
         s = self.box_size
         self.box = pymunk.Body(self.box_mass, pymunk.moment_for_box(self.box_mass, (s, s)))
@@ -325,9 +339,7 @@ class PushBoxEnv(gym.Env):
         velocity = (self.max_speed * action[0], self.max_speed * action[1])
         h = self.dt / self.substeps
         for _ in range(self.substeps):
-            # Velocity control: the commanded velocity is re-imposed before every physics step;
-            # contacts may still slow the agent down within the step.
-            self.agent.velocity = velocity
+            self.control.velocity = velocity  # the drive joint drags the agent at this velocity
             self.space.step(h)
         self.t += 1
 
