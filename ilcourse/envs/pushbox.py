@@ -307,9 +307,11 @@ class PushBoxEnv(gym.Env):
         is rebuilt from the state, deterministically, with the solver's contact cache empty
         (exactly as ``reset`` builds it), so two envs made with the same arguments and set to
         the same state continue identically, bit for bit, under the same actions. An env that
-        was NOT restored keeps its cached impulses (contacts, and the floor-friction joints),
-        so mid-push its continuation differs from the restored one: measured over 20 noisy
-        pushes, by a median 0.0014 arena units after one step, growing as a chaotic push does.
+        was NOT restored keeps its cached impulses (contacts, the floor-friction joints and the
+        drive joint), so mid-push its continuation differs from the restored one: measured over
+        20 noisy pushes (before the drive joint), by a median 0.0014 arena units after one step,
+        growing as a chaotic push does (2026-12-15, 20 noisy expert pushes restored at step 12:
+        at most 0.067 over the next 60 steps).
         At t = 0 (fresh from ``reset``) nothing is cached and the two are identical.
 
         Raises ValueError naming the field for an unknown or missing field, a wrong shape, a
