@@ -1,5 +1,8 @@
 """PushBox env and its scripted expert: API, reproducibility, physics, expert quality."""
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -529,3 +532,35 @@ def test_missing_fields_and_non_dicts_raise():
         env.set_state(np.zeros(13))
     with pytest.raises(RuntimeError, match=r"call reset\(\) or set_state\(\) before get_state\(\)"):
         PushBoxEnv().get_state()
+
+
+def test_a_script_using_the_envs_exits_without_pymunk_noise(tmp_path):
+    """pymunk frees a Space with a callback that needs its module globals; a Space freed during
+    interpreter shutdown used to print "Exception ignored ... 'NoneType' object has no attribute
+    'new_handle'" at the end of every script (ilcourse.envs.arena releases them at exit)."""
+    script = tmp_path / "uses_envs.py"
+    # Whether the noise shows depends on the order modules are torn down: with the old env, this
+    # script (an env alive at exit, torch imported after it) printed it every time.
+    script.write_text(
+        "from ilcourse.envs.pushbox import PushBoxEnv, PushBoxExpert\n"
+        "from ilcourse.envs.steer import SteerEnv\n"
+        "from ilcourse.evaluation import evaluate\n"
+        "env, steer = PushBoxEnv(horizon=20), SteerEnv()\n"
+        "env.reset(seed=0), steer.reset(seed=0)\n"
+        "result = evaluate(env, PushBoxExpert(env), range(4))  # deep copies, freed later\n"
+        "import ilcourse.algos.bc  # noqa: E402\n"
+        "print('done')\n"
+    )
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and run.stdout.strip() == "done", run.stderr
+    assert "Exception ignored" not in run.stderr, run.stderr
+
+
+def test_close_releases_the_physics_and_step_then_asks_for_reset():
+    env = PushBoxEnv()
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(2))
+    obs, _ = env.reset(seed=0)  # usable again after a reset
+    assert env.observation_space.contains(obs.astype(env.observation_space.dtype))

@@ -6,10 +6,33 @@ Arena units, y points UP; the arena is the square ``[lo, hi]^2`` (``env.arena_bo
 
 from __future__ import annotations
 
+import atexit
+import gc
+import weakref
+
 import numpy as np
 import pymunk
 
 SIDES = ("left", "right")
+
+# pymunk frees a Space through a callback that needs pymunk's module globals; a Space still alive
+# (or in a reference cycle) when the interpreter shuts down is freed after those are gone, and
+# prints "Exception ignored ... AttributeError: 'NoneType' object has no attribute 'new_handle'"
+# at the end of every script that used an env. So the envs are tracked, and at exit (before the
+# modules are torn down) each drops its physics objects and the garbage is collected.
+_ENVS_WITH_A_SPACE = weakref.WeakSet()
+
+
+def track_space(env) -> None:
+    """Register ``env`` (with ``space``, ``agent`` ... attributes) for ``_release_spaces`` at exit."""
+    _ENVS_WITH_A_SPACE.add(env)
+
+
+@atexit.register
+def _release_spaces() -> None:
+    for env in list(_ENVS_WITH_A_SPACE):
+        env.release_physics()
+    gc.collect()
 
 
 def blocked_wall(obstacle_xy, goal_xy, side: str) -> tuple[np.ndarray, np.ndarray]:

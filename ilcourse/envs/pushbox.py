@@ -62,6 +62,7 @@ from ilcourse.envs.arena import (
     blocked_wall,  # noqa: F401  (re-exported: pushbox.blocked_wall)
     draw_arena,
     draw_disk,
+    track_space,
 )
 from ilcourse.utils import check_finite_array
 
@@ -217,6 +218,7 @@ class PushBoxEnv(gym.Env):
         gear.max_bias, gear.max_force = 0.0, self.floor_torque
         space.add(pivot, gear)
         self.space = space
+        track_space(self)
 
     def _sample_layout(self):
         """Box, goal, obstacle and agent start, drawn from ``self.np_random``."""
@@ -381,6 +383,14 @@ class PushBoxEnv(gym.Env):
         bx, by = self.box.position
         distance = math.hypot(bx - self.goal[0], by - self.goal[1])
         return {"is_success": distance <= self.goal_tolerance, "distance": distance}
+
+    def release_physics(self) -> None:
+        """Drop the pymunk objects (the env needs ``reset`` again); ``ilcourse.envs.arena`` calls it
+        at interpreter exit so that pymunk can free them cleanly."""
+        self.space = self.agent = self.box = self.control = None
+
+    def close(self) -> None:
+        self.release_physics()
 
     # ------------------------------------------------------------------ rendering
     def render(self):

@@ -52,7 +52,7 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
-from ilcourse.envs.arena import SIDES, add_static_arena, draw_arena, draw_disk
+from ilcourse.envs.arena import SIDES, add_static_arena, draw_arena, draw_disk, track_space
 from ilcourse.utils import check_finite_array
 
 
@@ -154,6 +154,7 @@ class SteerEnv(gym.Env):
         drive.max_bias, drive.max_force = 0.0, self.drive_force
         space.add(self.control, drive)
         self.space = space
+        track_space(self)
 
     def _sample_layout(self):
         rng = self.np_random
@@ -255,6 +256,14 @@ class SteerEnv(gym.Env):
         self.t = int(state["t"])
         self.absorbed = bool(state["absorbed"])
         return self._obs()
+
+    def release_physics(self) -> None:
+        """Drop the pymunk objects (the env needs ``reset`` again); ``ilcourse.envs.arena`` calls it
+        at interpreter exit so that pymunk can free them cleanly."""
+        self.space = self.agent = self.control = None
+
+    def close(self) -> None:
+        self.release_physics()
 
     # ------------------------------------------------------------------ rendering
     def render(self):
