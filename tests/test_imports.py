@@ -1,5 +1,6 @@
-"""The one-way import graph is enforced: import-linter's layers contract (pyproject.toml, run by
-``make lint``) passes on the package and FAILS as soon as a lower layer imports a higher one.
+"""The one-way import graph is enforced: import-linter's contracts (pyproject.toml, run by
+``make lint``) pass on the package and FAIL as soon as a lower layer imports a higher one, or an
+algorithm imports one it does not extend.
 
 The check runs on a copy of the package in a temporary directory, so the back-arrow we add never
 touches the working tree.
@@ -45,7 +46,7 @@ def test_layers_contract_kept_and_broken_by_a_back_arrow(package_copy):
     exe = _lint_imports()
     clean = _run(exe, package_copy)
     assert clean.returncode == 0, clean.stdout + clean.stderr
-    assert "1 kept, 0 broken" in clean.stdout
+    assert "2 kept, 0 broken" in clean.stdout
 
     # A back-arrow: the bottom layer (utils) imports an algorithm (top of the stack).
     utils = package_copy / "ilcourse" / "utils.py"
@@ -66,3 +67,28 @@ def test_the_contract_lists_every_top_level_module():
     modules |= {f"ilcourse.{p.name}" for p in (ROOT / "ilcourse").iterdir()
                 if p.is_dir() and (p / "__init__.py").exists()}
     assert modules <= named, f"not in any layer of [tool.importlinter]: {sorted(modules - named)}"
+
+
+def test_algorithms_contract_broken_by_an_import_between_unrelated_algorithms(package_copy):
+    """BC must not import GAIL: the independence contract names every allowed edge, no others."""
+    exe = _lint_imports()
+    bc_file = package_copy / "ilcourse" / "algos" / "bc.py"
+    bc_file.write_text(bc_file.read_text() + "\nfrom ilcourse.algos import gail  # noqa: E402,F401\n")
+    broken = _run(exe, package_copy)
+    assert broken.returncode != 0
+    assert "each algorithm imports only the one it extends BROKEN" in broken.stdout, broken.stdout
+    assert "ilcourse.algos.bc -> ilcourse.algos.gail" in broken.stdout, broken.stdout
+
+
+def test_the_algorithms_contract_lists_every_algorithm():
+    """A new file in ilcourse/algos must join the independence contract, or it would not be checked."""
+    import tomllib
+
+    contracts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    (independence,) = [c for c in contracts if c["type"] == "independence"]
+    algos = ROOT / "ilcourse" / "algos"
+    files = {f"ilcourse.algos.{p.stem}" for p in algos.glob("*.py") if p.stem != "__init__"}
+    assert files == set(independence["modules"]), (
+        f"missing from the contract: {sorted(files - set(independence['modules']))}; "
+        f"listed but absent: {sorted(set(independence['modules']) - files)}")
+
