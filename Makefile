@@ -30,7 +30,7 @@ ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: setup
 	$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(ROOT_FLAG) $(JUPYTER_ARGS)
 
-# ruff, then the import-linter layers contract of pyproject.toml (the package's one-way architecture).
+# ruff, then the import-linter contracts of pyproject.toml (the one-way layers; algorithms import only what they extend).
 lint: setup
 	$(VENV)/bin/ruff check ilcourse tests benchmarks grading
 	$(VENV)/bin/lint-imports --no-logo --cache-dir artifacts/.import_linter_cache
