@@ -49,16 +49,8 @@ from ilcourse.evaluation import bootstrap_ci, evaluate, paired_bootstrap_ci
 
 torch.set_num_threads(1)
 OUT = Path(__file__).resolve().parents[1] / "artifacts" / "bench_gail.jsonl"
-L = SteerEnv.OBS_LAYOUT
 EPISODES = range(100)
 PPO_KW = {"n_epochs": 10, "n_minibatches": 4}  # what GAIL needs on Steer at 40k steps (measured)
-
-
-def features(obstacle: bool) -> np.ndarray:
-    """What the policy controls: velocity, goal - position (and obstacle - position), the absorbing flag."""
-    idx = lambda k: np.arange(SteerEnv.OBS_DIM)[L[k]]  # noqa: E731
-    f = np.r_[idx("agent_vel"), idx("goal_minus_agent"), idx("absorbing")]
-    return np.r_[f, idx("obstacle_minus_agent")] if obstacle else f
 
 
 def demonstrations(n: int, seed: int, absorbing=True, obstacle=False) -> Transitions:
@@ -77,8 +69,8 @@ def run(algo: str, seed: int, *, n_demos=4, absorbing=True, obstacle=False, bloc
     env_steps = 0
     if algo == "gail":
         pi, h = gail.train(make, data, total_steps=steps, reward_form=reward_form, seed=seed,
-                           disc_features=features(obstacle), task_reward_weight=task_reward_weight,
-                           ppo_kwargs=PPO_KW)
+                           disc_features=SteerEnv.controlled_features(obstacle),
+                           task_reward_weight=task_reward_weight, ppo_kwargs=PPO_KW)
         env_steps = h["env_steps"][-1]
     elif algo == "ppo":
         pi, h = ppo.train(make, total_steps=steps, seed=seed)

@@ -8,7 +8,7 @@ normalised return on the fast task, and Stable-Baselines3's PPO against ours on 
   ``ppo.train`` does); Gymnasium's ``SyncVectorEnv``; ``AsyncVectorEnv`` (one process per copy).
 - ``steer``: PPO with the true reward and GAIL from 4 demonstrations on ``SteerEnv``: training env
   steps per second and seconds (CPU, training only) until the deterministic policy's normalised
-  return (random policy = 0, expert = 1, on 20 fixed episode seeds, checked every 2 iterations)
+  return (random policy = 0, expert = 1, on 20 fixed episode seeds, checked every 1024 env steps)
   first reaches 0.9.
 - ``reacher``: the raw env step rate; then SB3 2.9 PPO at its defaults and ours, at SB3's default
   discount 0.99 and at 0.9 (the only change), ``--reacher-steps`` env steps each: learning curves,
@@ -16,16 +16,17 @@ normalised return on the fast task, and Stable-Baselines3's PPO against ours on 
   the final policies on 100 held-out episodes (ours over ``--reacher-seeds`` seeds). One thread
   (torch.set_num_threads(1)). About 8 minutes.
 
-Measured (2026-12-15, CPU seconds of one thread; the machine was shared by ~20 processes, so the
-wall clock was 10-40x the CPU time and the step rates below are CPU-time rates):
+Measured (CPU seconds of one thread; the ``vector`` figures on a machine shared by ~20 processes,
+where wall clock was 10-40x the CPU time; the others on the idle machine):
 
     vector (wall clock, loaded machine; the ORDER is the finding): one env 2401 steps/s, 8 envs by a
       plain loop 2068, SyncVectorEnv 1497, AsyncVectorEnv 854 -> ppo.train uses the plain loop.
       (Idle: one Steer env ~30k random-action steps/s.)
-    steer, PPO with the true reward, seeds 0/1/2: 0.9 normalised return after 2.0 / 2.7 / 1.9 CPU s
-      (12800 / 14848 / 10752 env steps), ~5.8-6.4k training env steps per CPU second.
-    steer, GAIL from 4 demonstrations, seeds 0/1/2: after 13.7 / 15.6 / 9.0 CPU s (30208 / 32256 /
-      24064 env steps), ~2.1-2.7k training env steps per CPU second.
+    steer (2026-12-15, idle machine), PPO with the true reward, seeds 0/1/2: 0.9 normalised return
+      after 2.2 / 1.3 / 1.1 CPU s (13312 / 14336 / 11264 env steps), 6.1k (the first run pays
+      torch's warm-up) / 10.9k / 10.1k training env steps per CPU second.
+    steer, GAIL from 4 demonstrations, seeds 0/1/2: after 6.1 / 6.4 / 4.9 CPU s (30720 / 31744 /
+      24576 env steps), ~5.0k training env steps per CPU second.
     reacher (2026-12-15, idle machine, 300k env steps per run, one thread; `reacher` section):
       raw env 97k random-torque steps per CPU s; our training loop 16-17.7k env steps per CPU s (the
       batched forward pass and the update cost the rest); SB3 1.8k (9.5x slower per step).
@@ -113,67 +114,15 @@ def section_vector(n: int = 4000):
         print(f"  {name:34s} {steps_per_second(fn, n):8.0f} steps/s", flush=True)
 
 
-def normalised_return_tracker(make, expert, label):
-    """A ppo callback that records the seconds (training only) to 0.9 normalised return."""
-    ret_random = evaluate(make, RandomPolicy(make().action_space), EVAL_EPISODES).mean_return
-    ret_expert = evaluate(make, expert, EVAL_EPISODES).mean_return
-    state = {"eval_seconds": 0.0, "hit": None}
+class LearningCurve:
+    """A learning curve: every ``every`` env steps, the deterministic policy's mean return on
+    ``EVAL_EPISODES`` of ``make``'s env, with the CPU seconds of training only (the evaluations'
+    own seconds are subtracted: on a shared machine wall clock would lie). As a ``ppo.train``
+    callback it stops training once the return reaches ``stop_at``."""
 
-    def callback(iteration, policy, history):
-        if iteration % 2:
-            return False
-        t0 = time.process_time()
-        r = evaluate(make, policy, EVAL_EPISODES).mean_return
-        state["eval_seconds"] += time.process_time() - t0
-        score = (r - ret_random) / (ret_expert - ret_random)
-        if score >= 0.9 and state["hit"] is None:
-            # CPU seconds of training only (the machine may be shared: wall clock would lie)
-            state["hit"] = (history["cpu_seconds"][-1] - state["eval_seconds"] + (time.process_time() - t0),
-                            history["env_steps"][-1], score)
-            return True
-        return False
-
-    print(f"  {label}: random return {ret_random:.2f}, expert return {ret_expert:.2f}")
-    return callback, state
-
-
-def report_hit(history, state, cpu):
-    """Print a run's training throughput and when it first reached 0.9 (``normalised_return_tracker``)."""
-    hit = state["hit"]
-    rate = history["env_steps"][-1] / max(history["cpu_seconds"][-1] - state["eval_seconds"], 1e-9)
-    print(f"    {rate:6.0f} training env steps per CPU second; 0.9 reached after "
-          + (f"{hit[0]:.1f} CPU s ({hit[1]} env steps)" if hit else "never (100k steps)")
-          + f"; process CPU incl. evaluation {cpu:.1f} s", flush=True)
-
-
-def section_steer(seeds=(0, 1, 2)):
-    print("Steer: CPU seconds (training only, one thread) to 0.9 normalised return")
-    make = SteerEnv
-    for seed in seeds:
-        cb, st = normalised_return_tracker(make, SteerExpert(SteerEnv()), f"PPO, true reward, seed {seed}")
-        t0 = time.process_time()
-        _, h = ppo.train(make, total_steps=100_000, seed=seed, callback=cb)
-        report_hit(h, st, time.process_time() - t0)
-    make_abs = lambda: SteerEnv(absorbing_goal=True)  # noqa: E731
-    layout = SteerEnv.OBS_LAYOUT
-    features = np.r_[np.arange(14)[layout["agent_vel"]], np.arange(14)[layout["goal_minus_agent"]],
-                     np.arange(14)[layout["absorbing"]]]
-    for seed in seeds:
-        env = make_abs()
-        data = Transitions.from_trajectories(rollout(env, SteerExpert(env), 4, seed=10_000 + 100 * seed))
-        cb, st = normalised_return_tracker(make_abs, SteerExpert(env), f"GAIL, 4 demonstrations, seed {seed}")
-        t0 = time.process_time()
-        _, h = gail.train(make_abs, data, total_steps=100_000, seed=seed, disc_features=features,
-                          ppo_kwargs={"n_epochs": 10, "n_minibatches": 4, "callback": cb})
-        report_hit(h, st, time.process_time() - t0)
-
-
-class ReacherCurve:
-    """Learning curve on the Reacher: every ``every`` env steps, the deterministic policy's mean
-    return on ``EVAL_EPISODES``; CPU seconds of training only (the evaluations are subtracted)."""
-
-    def __init__(self, every: int):
-        self.every, self.next_at, self.eval_cpu = every, every, 0.0
+    def __init__(self, make, every: int, stop_at: float | None = None):
+        self.make, self.every, self.stop_at = make, every, stop_at
+        self.next_at, self.eval_cpu = every, 0.0
         self.points = []  # (env steps, training CPU s, return)
         self.start_cpu = time.process_time()
 
@@ -183,13 +132,45 @@ class ReacherCurve:
         self.next_at += self.every
         t0 = time.process_time()
         training_cpu = t0 - self.start_cpu - self.eval_cpu  # before this evaluation
-        r = evaluate(make_reacher, policy, EVAL_EPISODES).mean_return
+        r = evaluate(self.make, policy, EVAL_EPISODES).mean_return
         self.eval_cpu += time.process_time() - t0
         self.points.append((env_steps, training_cpu, r))
+
+    def callback(self, iteration, policy, history) -> bool:
+        self.record(history["env_steps"][-1], policy)
+        return self.stop_at is not None and bool(self.points) and self.points[-1][2] >= self.stop_at
 
     def seconds_to(self, target: float):
         """(training CPU s, env steps) of the first evaluation at or above ``target``, or None."""
         return next(((s, n) for n, s, r in self.points if r >= target), None)
+
+    def training_cpu(self) -> float:
+        return time.process_time() - self.start_cpu - self.eval_cpu
+
+
+def section_steer(seeds=(0, 1, 2)):
+    print("Steer: CPU seconds (training only, one thread) to 0.9 normalised return "
+          "(random policy 0, expert 1; checked every 1024 env steps)")
+    make_abs = lambda: SteerEnv(absorbing_goal=True)  # noqa: E731
+    for label, make in (("PPO, true reward", SteerEnv), ("GAIL, 4 demonstrations", make_abs)):
+        env = make()
+        ret_random = evaluate(make, RandomPolicy(env.action_space), EVAL_EPISODES).mean_return
+        ret_expert = evaluate(make, SteerExpert(env), EVAL_EPISODES).mean_return
+        target = ret_random + 0.9 * (ret_expert - ret_random)
+        print(f"  {label}: random return {ret_random:.2f}, expert return {ret_expert:.2f}")
+        for seed in seeds:
+            curve = LearningCurve(make, every=1024, stop_at=target)
+            if label.startswith("PPO"):
+                _, h = ppo.train(make, total_steps=100_000, seed=seed, callback=curve.callback)
+            else:
+                demos = rollout(env, SteerExpert(env), 4, seed=10_000 + 100 * seed)
+                _, h = gail.train(make, Transitions.from_trajectories(demos), total_steps=100_000, seed=seed,
+                                  disc_features=SteerEnv.controlled_features(),
+                                  ppo_kwargs={"n_epochs": 10, "n_minibatches": 4, "callback": curve.callback})
+            hit = curve.seconds_to(target)
+            rate = h["env_steps"][-1] / curve.training_cpu()
+            print(f"    seed {seed}: {rate:6.0f} training env steps per CPU second; 0.9 reached after "
+                  + (f"{hit[0]:.1f} CPU s ({hit[1]} env steps)" if hit else "never (100k steps)"), flush=True)
 
 
 def make_reacher():
@@ -201,7 +182,7 @@ def sb3_run(total_steps: int, gamma: float, every: int):
     from stable_baselines3 import PPO as SB3PPO
     from stable_baselines3.common.callbacks import BaseCallback
 
-    curve = ReacherCurve(every)
+    curve = LearningCurve(make_reacher, every)
 
     class Record(BaseCallback):
         def _on_step(self) -> bool:
@@ -217,20 +198,16 @@ def sb3_run(total_steps: int, gamma: float, every: int):
         return model.predict(obs, deterministic=True)[0]
 
     curve.record(model.num_timesteps, policy, final=True)
-    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu, policy
+    return curve, curve.training_cpu(), policy
 
 
 def ours_run(total_steps: int, gamma: float, every: int, seed: int):
     """ilcourse's PPO (its defaults, 8 copies x 128 steps per batch): (curve, training CPU s, policy)."""
-    curve = ReacherCurve(every)
-
-    def callback(iteration, policy, history):
-        curve.record(history["env_steps"][-1], policy)
-
+    curve = LearningCurve(make_reacher, every)
     policy, history = ppo.train(make_reacher, total_steps=total_steps, n_envs=8, n_steps=128, gamma=gamma,
-                                seed=seed, callback=callback)
+                                seed=seed, callback=curve.callback)
     curve.record(history["env_steps"][-1], policy, final=True)
-    return curve, time.process_time() - curve.start_cpu - curve.eval_cpu, policy
+    return curve, curve.training_cpu(), policy
 
 
 def section_reacher(total_steps: int, seeds: int):

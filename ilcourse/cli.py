@@ -341,10 +341,7 @@ def gail_steer(args, progress) -> Result:
     steer = make_steer()
     progress("record expert demonstrations")
     expert_pairs = Transitions.from_trajectories(rollout(steer, SteerExpert(steer), args.demos, seed=10_000))
-    # The discriminator sees what the notebook gives it: velocity, goal offset, the absorbing flag.
-    layout, width = SteerEnv.OBS_LAYOUT, steer.observation_space.shape[0]
-    features = np.r_[np.arange(width)[layout["agent_vel"]], np.arange(width)[layout["goal_minus_agent"]],
-                     np.arange(width)[layout["absorbing"]]]
+    features = SteerEnv.controlled_features()  # what the notebook's discriminator sees
     progress(f"GAIL: {args.steps} env steps")
     pi_gail, history = gail.train(make_steer, expert_pairs, total_steps=args.steps, disc_features=features,
                                   ppo_kwargs={"n_epochs": 10, "n_minibatches": 4}, seed=args.seed)

@@ -1,33 +1,13 @@
-import gymnasium as gym
 import numpy as np
 import pytest
+from line_env import Line, line_expert
 
 from ilcourse import evaluation, theory
 from ilcourse.algos import dagger as dg
 from ilcourse.algos import hg_dagger as hg
 from ilcourse.data import Transitions, rollout
 
-
-class Line(gym.Env):
-    """x_{t+1} = x_t + 0.5 a_t on a line; success if |x| < 0.1 at the end. Expert: a = -x."""
-
-    observation_space = gym.spaces.Box(-10, 10, (1,), dtype=np.float64)
-    action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
-
-    def reset(self, seed=None, options=None):
-        super().reset(seed=seed)
-        self.x, self.t = self.np_random.uniform(-1, 1, size=1), 0
-        return self.x.copy(), {}
-
-    def step(self, action):
-        self.x = np.clip(self.x + 0.5 * np.clip(action, -1, 1), -10, 10)
-        self.t += 1
-        done = self.t >= 10
-        return self.x.copy(), -float(abs(self.x[0])), False, done, {"is_success": abs(self.x[0]) < 0.1}
-
-
-def expert(obs):
-    return np.clip(-np.asarray(obs, dtype=np.float64), -1, 1)
+expert = line_expert
 
 
 FAST_BC = {"n_epochs": 20, "hidden": (16,), "lr": 1e-2, "val_fraction": 0.0}

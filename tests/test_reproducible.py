@@ -39,32 +39,6 @@ def _steer_demos():
     return Transitions.from_trajectories(rollout(env, SteerExpert(env), 2, seed=0))
 
 
-def _line_env():
-    import gymnasium as gym
-
-    class Line(gym.Env):
-        """x_{t+1} = x_t + 0.5 a_t on a line for 10 steps; the expert plays a = -x."""
-        observation_space = gym.spaces.Box(-10, 10, (1,), dtype=np.float64)
-        action_space = gym.spaces.Box(-1, 1, (1,), dtype=np.float64)
-
-        def reset(self, seed=None, options=None):
-            super().reset(seed=seed)
-            self.x, self.t = self.np_random.uniform(-1, 1, size=1), 0
-            return self.x.copy(), {}
-
-        def step(self, action):
-            self.x = np.clip(self.x + 0.5 * np.clip(action, -1, 1), -10, 10)
-            self.t += 1
-            return self.x.copy(), -float(abs(self.x[0])), False, self.t >= 10, {
-                "is_success": abs(self.x[0]) < 0.1}
-
-    return Line
-
-
-def _line_expert(obs):
-    return np.clip(-np.asarray(obs, dtype=np.float64), -1, 1)
-
-
 FAST_BC = {"n_epochs": 5, "hidden": (8,), "lr": 1e-2, "val_fraction": 0.0}
 
 
@@ -88,20 +62,23 @@ def _bc_losses():
 
 
 def run_dagger(seed):
+    from line_env import Line, line_expert
+
     from ilcourse.algos import dagger as dg
 
-    return dg.dagger(_line_env()(), _line_expert, n_rounds=2, episodes_per_round=2,
+    return dg.dagger(Line(), line_expert, n_rounds=2, episodes_per_round=2,
                      bc_kwargs=FAST_BC, eval_episodes=2, seed=seed)
 
 
 def run_hg_dagger(seed):
+    from line_env import Line, line_expert
+
     from ilcourse.algos import hg_dagger as hg
     from ilcourse.data import Transitions, rollout
 
-    line = _line_env()
-    demos = Transitions.from_trajectories(rollout(line(), _line_expert, 2, seed=0))
-    human = hg.SimulatedHuman(_line_expert, threshold=0.3, noise=0.1, seed=seed)
-    return hg.hg_dagger(line(), human, demos, n_rounds=2, episodes_per_round=2, bc_kwargs=FAST_BC,
+    demos = Transitions.from_trajectories(rollout(Line(), line_expert, 2, seed=0))
+    human = hg.SimulatedHuman(line_expert, threshold=0.3, noise=0.1, seed=seed)
+    return hg.hg_dagger(Line(), human, demos, n_rounds=2, episodes_per_round=2, bc_kwargs=FAST_BC,
                         eval_episodes=2, seed=seed)
 
 

@@ -117,3 +117,16 @@ def test_bad_arguments():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="action"):
         env.step(np.array([np.nan, 0.0]))
+
+
+def test_controlled_features_are_what_the_agent_changes():
+    """GAIL's discriminator inputs on Steer: velocity, goal - position, absorbing (and obstacle -
+    position); never the absolute goal or obstacle, which the policy cannot change."""
+    L = SteerEnv.OBS_LAYOUT
+    index = np.arange(SteerEnv.OBS_DIM)
+    assert SteerEnv.controlled_features().tolist() == [*index[L["agent_vel"]], *index[L["goal_minus_agent"]],
+                                                       *index[L["absorbing"]]]
+    with_obstacle = set(SteerEnv.controlled_features(obstacle=True).tolist())
+    open_task = set(SteerEnv.controlled_features().tolist())
+    assert with_obstacle == open_task | set(index[L["obstacle_minus_agent"]])
+    assert not with_obstacle & set(index[L["goal_xy"]]) and not with_obstacle & set(index[L["obstacle_xy"]])

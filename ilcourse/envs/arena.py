@@ -72,6 +72,20 @@ def add_static_arena(space: pymunk.Space, env, obstacle_xy, goal_xy, friction: f
     return wall
 
 
+def add_velocity_drive(space: pymunk.Space, agent: pymunk.Body, max_force: float) -> pymunk.Body:
+    """Velocity control through a joint (pymunk's "tank" idiom): return a kinematic control body
+    that the env moves at the commanded velocity; a pivot joint with no position correction
+    (``max_bias = 0``) and a BOUNDED force (``max_force``) drags ``agent`` along, so contacts win
+    and walls are solid. (Setting ``agent.velocity`` before every physics step instead overrides
+    the contact impulses: the disk sinks into static shapes and can pass through a wall.)"""
+    control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    control.position = agent.position
+    drive = pymunk.PivotJoint(control, agent, (0.0, 0.0), (0.0, 0.0))
+    drive.max_bias, drive.max_force = 0.0, max_force
+    space.add(control, drive)
+    return control
+
+
 def draw_arena(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """An RGB image (uint8, ``env.render_size`` square; row 0 is y = hi) of the goal (green), the
     obstacle and the blocking wall (greys), and the pixel-centre grids ``x``, ``y`` the caller

@@ -59,6 +59,7 @@ from ilcourse.envs import check_state
 from ilcourse.envs.arena import (
     SIDES,
     add_static_arena,
+    add_velocity_drive,
     blocked_wall,  # noqa: F401  (re-exported: pushbox.blocked_wall)
     draw_arena,
     draw_disk,
@@ -192,15 +193,7 @@ class PushBoxEnv(gym.Env):
         agent_shape = pymunk.Circle(self.agent, self.agent_radius)
         agent_shape.friction = 0.8
         space.add(self.agent, agent_shape)
-        # Velocity control through a joint (pymunk's "tank" idiom, as in Steer): a kinematic
-        # control body moves at the commanded velocity and drags the agent with a BOUNDED force.
-        # (Setting agent.velocity before every physics step overrode the contact impulses: a
-        # disk driven at a wall went through it and left the arena.)
-        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.control.position = self.agent.position
-        drive = pymunk.PivotJoint(self.control, self.agent, (0.0, 0.0), (0.0, 0.0))
-        drive.max_bias, drive.max_force = 0.0, self.drive_force
-        space.add(self.control, drive)
+        self.control = add_velocity_drive(space, self.agent, self.drive_force)  # walls stop the disk
 
         s = self.box_size
         self.box = pymunk.Body(self.box_mass, pymunk.moment_for_box(self.box_mass, (s, s)))

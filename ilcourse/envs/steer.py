@@ -52,7 +52,14 @@ import gymnasium as gym
 import numpy as np
 import pymunk
 
-from ilcourse.envs.arena import SIDES, add_static_arena, draw_arena, draw_disk, track_space
+from ilcourse.envs.arena import (
+    SIDES,
+    add_static_arena,
+    add_velocity_drive,
+    draw_arena,
+    draw_disk,
+    track_space,
+)
 from ilcourse.utils import check_finite_array
 
 
@@ -86,6 +93,17 @@ class SteerEnv(gym.Env):
         "absorbing": slice(13, 14),
     }
     OBS_DIM = 14
+
+    @classmethod
+    def controlled_features(cls, obstacle: bool = False) -> np.ndarray:
+        """Indices of the observation the agent's actions change: its velocity, goal minus position
+        (with ``obstacle``: also obstacle minus position) and the absorbing flag. GAIL's
+        discriminator on Steer sees only these: from a few demonstrations, one that sees the goal's
+        ABSOLUTE position tells expert from policy by the goal, which the policy cannot change."""
+        index = np.arange(cls.OBS_DIM)
+        names = ["agent_vel", "goal_minus_agent", "absorbing"]
+        names += ["obstacle_minus_agent"] if obstacle else []
+        return np.concatenate([index[cls.OBS_LAYOUT[name]] for name in names])
 
     arena_bounds = (-1.0, 1.0)
     agent_radius = 0.04
@@ -144,15 +162,7 @@ class SteerEnv(gym.Env):
         self.agent.position = tuple(float(x) for x in agent_xy)
         self.agent.velocity = tuple(float(v) for v in agent_vel)
         space.add(self.agent, pymunk.Circle(self.agent, self.agent_radius))
-        # Velocity control through a joint (pymunk's "tank" idiom): a kinematic control body
-        # moves at the commanded velocity and drags the agent with a BOUNDED force, so contacts
-        # win and walls are solid. (Setting agent.velocity directly every step overrides the
-        # contact impulses and the disk sinks into the obstacle.)
-        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        self.control.position = self.agent.position
-        drive = pymunk.PivotJoint(self.control, self.agent, (0.0, 0.0), (0.0, 0.0))
-        drive.max_bias, drive.max_force = 0.0, self.drive_force
-        space.add(self.control, drive)
+        self.control = add_velocity_drive(space, self.agent, self.drive_force)  # walls stop the disk
         self.space = space
         track_space(self)
 
