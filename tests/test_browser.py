@@ -58,15 +58,21 @@ class _Trap:
             with conn:
                 conn.settimeout(2)
                 try:
-                    self.requests.append(conn.recv(4096).split(b"\r\n")[0].decode())
+                    line = conn.recv(4096).split(b"\r\n")[0].decode()
                 except OSError:
-                    pass
+                    continue
+                if line:  # Chromium pre-connects sockets it may never use: no bytes, no request
+                    self.requests.append(line)
 
     def page_requests(self) -> list[str]:
         """Requests except Chromium's own background ones (updates, accounts, dictionaries)."""
         host = re.compile(r"^\S+ (https?://)?([^/:\s]+)")
         own = (".google.com", ".googleapis.com", ".gvt1.com")
-        return [r for r in self.requests if not host.match(r).group(2).endswith(own)]
+        def background(request: str) -> bool:
+            match = host.match(request)
+            return match is not None and match.group(2).endswith(own)  # unparsed lines are kept
+
+        return [r for r in self.requests if not background(r)]
 
 
 def _screenshot(browser: str, html_path, tmp_path, tag: str) -> tuple[np.ndarray, list]:
