@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ilcourse.cli import DEMOS
+from ilcourse.demos import DEMOS
 
 
 def cpu_of_children() -> float:

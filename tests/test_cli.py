@@ -74,3 +74,30 @@ def test_demo_end_to_end_writes_its_html_replay(tmp_path, capsys):
     assert "<iframe srcdoc=" in text and "MeshCat.Viewer" in text  # the 3D replay, self-contained
     assert "src=\"http" not in text and "src='http" not in text  # nothing to fetch
     assert figure.stat().st_size > 1000
+
+
+# Every demo end to end at tiny settings (wiring, not results: the numbers are the notebooks' job).
+TINY = {
+    "bc-drift": ["--demos", "2", "--horizon", "20", "--episodes", "2"],
+    "t2-vs-t": ["--horizon", "20"],
+    "dagger-reacher": ["--demos", "2", "--horizon", "20", "--rounds", "1", "--episodes", "2", "--bc-steps", "5"],
+    "irl-reward": ["--demos", "5"],
+    "gail-steer": ["--demos", "1", "--steps", "2048", "--episodes", "2"],
+    "exposure-bias": ["--conversations", "4"],
+    "coverage": ["--sizes", "2", "4", "--steps", "5", "--episodes", "2"],
+}
+
+
+def test_every_demo_has_tiny_settings_here():
+    assert set(TINY) == set(cli.DEMOS), "a demo without an end-to-end test below"
+
+
+@pytest.mark.integration  # ~45 s in all: make test runs it, test-fast does not
+@pytest.mark.parametrize("name", sorted(TINY))
+def test_each_demo_runs_end_to_end(name, tmp_path, capsys):
+    figure = tmp_path / f"{name}.png"
+    status = cli.main(["demo", name, *TINY[name], "--no-replay", "--figure", str(figure)])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert str(figure.resolve()) in out and figure.stat().st_size > 1000
+    assert len(out.strip().splitlines()) >= 2  # its numbers, then the figure's path
