@@ -42,6 +42,7 @@ from ilcourse.data import Trajectory, Transitions
 from ilcourse.envs.pushbox import PushBoxEnv
 from ilcourse.envs.reacher import ReacherEnv
 from ilcourse.experts import expert_for
+from ilcourse.utils import check_positive_int
 
 REACHER = "ilcourse/Reacher-v0"
 PUSHBOX = "ilcourse/PushBox-v0"
@@ -143,16 +144,12 @@ def pushbox_tasks(horizon: int = 200) -> list[Task]:
 # --------------------------------------------------------------------------------------
 
 
-def _check_count(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    return int(value)
 
 
 def episode_seeds(task: Task, n: int, start: int = 0, max_scan: int = 1_000_000) -> np.ndarray:
     """The first ``n`` seeds ``s >= start`` whose initial observation lies in ``task.region``
     (all seeds ``start .. start + n - 1`` when the task has no region)."""
-    n = _check_count("n", n)
+    n = check_positive_int("n", n)
     if task.region is None:
         return np.arange(start, start + n)
     env = task.make_env()
@@ -275,9 +272,9 @@ def collect(tasks: Sequence[Task], episodes_per_task: int, *, seed: int = 0, noi
     tasks = list(tasks)
     if not tasks or not all(isinstance(t, Task) for t in tasks):
         raise TypeError("tasks must be a non-empty list of ilcourse.collect.Task")
-    episodes_per_task = _check_count("episodes_per_task", episodes_per_task)
-    n_workers = _check_count("n_workers", n_workers)
-    chunk_episodes = _check_count("chunk_episodes", chunk_episodes)
+    episodes_per_task = check_positive_int("episodes_per_task", episodes_per_task)
+    n_workers = check_positive_int("n_workers", n_workers)
+    chunk_episodes = check_positive_int("chunk_episodes", chunk_episodes)
     jobs, names, all_seeds = [], [], []
     for k, task in enumerate(tasks):
         seeds = episode_seeds(task, episodes_per_task, start=seed + 1_000_000 * k)
@@ -305,7 +302,7 @@ def independent_draws(tasks: Sequence[Task], n_episodes: int, training_seeds: Se
     tasks. Smaller datasets of the same seed are its nested prefixes: ``draw.select(n=k)``.
     """
     tasks = list(tasks)
-    n_episodes = _check_count("n_episodes", n_episodes)
+    n_episodes = check_positive_int("n_episodes", n_episodes)
     if tasks and n_episodes < len(tasks):
         raise ValueError(f"n_episodes must be >= the number of tasks ({len(tasks)}), got {n_episodes}")
     return [collect(tasks, n_episodes // len(tasks), seed=1000 * (int(s) + 1), noise_cov=noise_cov,

@@ -67,6 +67,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilcourse.data import Trajectory
+from ilcourse.utils import check_int, check_number
 
 __all__ = [
     "Episodes",
@@ -317,20 +318,14 @@ def _paired(a, b) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
-def _check_level(level) -> float:
-    if isinstance(level, bool) or not isinstance(level, (int, float, np.floating)):
-        raise TypeError(f"level must be a number in (0, 1), got {type(level).__name__}")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level must be in (0, 1) (for example 0.95), got {level}")
-    return float(level)
 
 
-def _check_n_boot(n_boot) -> int:
-    if isinstance(n_boot, bool) or not isinstance(n_boot, (int, np.integer)):
-        raise TypeError(f"n_boot must be an int >= 100, got {type(n_boot).__name__}")
-    if n_boot < 100:
-        raise ValueError(f"n_boot must be an int >= 100, got {n_boot}")
-    return int(n_boot)
+
+
+def _level(level) -> float:
+    """A confidence level, in (0, 1) (through the shared check, so its messages are the package's)."""
+    return check_number("level", level, 0.0, 1.0, low_open=True, high_open=True,
+                        expected="a number in (0, 1), for example 0.95")
 
 
 def _bootstrap_means(x: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
@@ -359,7 +354,7 @@ def bootstrap_ci(values, *, level: float = 0.95, n_boot: int = 2000, seed: int =
     the interval only reflects episode noise, so a claim about an algorithm needs >= 5 seeds.
     """
     x = _values("values", values)
-    level, n_boot = _check_level(level), _check_n_boot(n_boot)
+    level, n_boot = _level(level), check_int("n_boot", n_boot, low=100)
     means = _bootstrap_means(x, n_boot, np.random.default_rng(seed))
     alpha = (1.0 - level) / 2.0
     low, high = np.quantile(means, [alpha, 1.0 - alpha])
@@ -435,7 +430,7 @@ def mean_ci(values, *, level: float = 0.95) -> Interval:
     Success (only 0s and 1s): formed on the logit scale, inside [0, 1]; Clopper-Pearson at 0 or 1.
     """
     x = _values("values", values)
-    level = _check_level(level)
+    level = _level(level)
     return _t_interval(x, level, proportion=bool(np.all((x == 0) | (x == 1))))
 
 
@@ -449,7 +444,7 @@ def difference_ci(a, b, *, level: float = 0.95) -> Interval:
     success rates (only 0s and 1s) the interval is kept inside [-1, 1], the range of the difference.
     """
     a, b = _paired(a, b)
-    ci = _t_interval(a - b, _check_level(level), proportion=False)
+    ci = _t_interval(a - b, _level(level), proportion=False)
     if np.all((a == 0) | (a == 1)) and np.all((b == 0) | (b == 1)):
         ci = Interval(ci.estimate, max(ci.low, -1.0), min(ci.high, 1.0), ci.level)
     return ci

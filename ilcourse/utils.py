@@ -104,22 +104,22 @@ def check_positive_int(name: str, value) -> int:
 
 
 def check_number(name: str, value, low: float | None = None, high: float | None = None, *,
-                 low_open: bool = False, expected: str | None = None) -> float:
-    """``value`` as a finite float in [low, high] (``low_open``: low itself excluded).
+                 low_open: bool = False, high_open: bool = False, expected: str | None = None) -> float:
+    """``value`` as a finite float in [low, high] (``low_open``/``high_open``: that end excluded).
 
     TypeError if it is not a real number (a str or a bool is not); ValueError if it is NaN,
     infinite or out of range. ``expected`` overrides the description in the message.
     """
     if expected is None:
         left = "" if low is None else (f"> {low:g}" if low_open else f">= {low:g}")
-        right = "" if high is None else f"<= {high:g}"
+        right = "" if high is None else (f"< {high:g}" if high_open else f"<= {high:g}")
         expected = "a finite number" + (f" {left}" if left else "") + (
             f"{' and' if left else ''} {right}" if right else "")
     if not _is_real(value):
         raise TypeError(f"{name} must be {expected}, got {_given(value)}")
     x = float(value)
     bad = not math.isfinite(x) or (low is not None and (x <= low if low_open else x < low)) or (
-        high is not None and x > high)
+        high is not None and (x >= high if high_open else x > high))
     if bad:
         raise ValueError(f"{name} must be {expected}, got {value!r}")
     return x
@@ -137,10 +137,7 @@ def check_probability(name: str, value) -> float:
 
 def check_fraction(name: str, value) -> float:
     """``value`` as a float in [0, 1) (a share held out, e.g. a validation fraction)."""
-    x = check_number(name, value, 0.0, 1.0, expected="a number in [0, 1)")
-    if x == 1.0:
-        raise ValueError(f"{name} must be a number in [0, 1), got {value!r}")
-    return x
+    return check_number(name, value, 0.0, 1.0, high_open=True, expected="a number in [0, 1)")
 
 
 def check_horizon(horizon, default: int | None = None, name: str = "horizon") -> int:

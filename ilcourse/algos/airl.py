@@ -66,11 +66,6 @@ from ilcourse.utils import check_number, check_positive_int
 # ---------------------------------------------------------------------------------------------
 
 
-def _check_gamma(gamma) -> float:
-    gamma = check_number("gamma", gamma)
-    if not 0.0 <= gamma < 1.0:
-        raise ValueError(f"gamma must be in [0, 1) (discounted, infinite horizon), got {gamma}")
-    return float(gamma)
 
 
 def _reward_sa(mdp, reward) -> np.ndarray:
@@ -98,7 +93,7 @@ def soft_value_iteration(mdp, reward, *, gamma: float = 0.9, tol: float = 1e-12,
     Returns ``(pi, Q, V)``: (S, A), (S, A), (S,).
     """
     mdp = check_mdp(mdp)
-    gamma = _check_gamma(gamma)
+    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
     r = _reward_sa(mdp, reward)
     V = np.zeros(mdp.n_states)
     for _ in range(check_positive_int("max_iter", max_iter)):
@@ -117,7 +112,7 @@ def discounted_occupancy(mdp, pi, *, gamma: float = 0.9) -> np.ndarray:
     """rho_pi(s, a, s') = (1 - gamma) sum_t gamma^t Pr(s_t = s, a_t = a, s_{t+1} = s'), shape (S, A, S),
     a distribution (sums to 1). The state part solves d = (1 - gamma) mu0 + gamma P_pi^T d exactly."""
     mdp = check_mdp(mdp)
-    gamma = _check_gamma(gamma)
+    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
     pi = np.asarray(getattr(pi, "probs", pi), dtype=float)
     if pi.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(f"pi must have shape (S, A) = ({mdp.n_states}, {mdp.n_actions}), got {pi.shape}")
@@ -202,7 +197,7 @@ def tabular_airl(mdp, pi_expert, *, gamma: float = 0.9, n_iterations: int = 300,
     discounted state-action occupancies), and the final shaping table ``h`` in ``history["h"]``.
     """
     mdp = check_mdp(mdp)
-    gamma = _check_gamma(gamma)
+    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
     S, A = mdp.n_states, mdp.n_actions
     pe = np.asarray(getattr(pi_expert, "probs", pi_expert), dtype=float)
     if pe.shape != (S, A):

@@ -56,6 +56,7 @@ from ilcourse import theory
 from ilcourse.algos import ppo
 from ilcourse.data import Trajectory, Transitions
 from ilcourse.policies import mlp
+from ilcourse.utils import check_fraction
 
 REWARD_FORMS = ("-log(1-D)", "log(D)", "log(D)-log(1-D)")
 
@@ -171,8 +172,7 @@ def split_demonstrations(n_demos: int, heldout_fraction: float, seed: int = 0):
     whole demonstrations held out (at least 1 when the fraction is > 0, at most n_demos - 1), drawn
     with ``seed``. Whole demonstrations, not pairs: the pairs of one demonstration are near-copies of
     each other (its absorbing pairs are identical), so a split by pair tests on training pairs."""
-    if not 0 <= heldout_fraction < 1:
-        raise ValueError(f"heldout_fraction must be in [0, 1), got {heldout_fraction!r}")
+    heldout_fraction = check_fraction("heldout_fraction", heldout_fraction)
     n_held = 0
     if heldout_fraction > 0 and n_demos >= 2:
         n_held = min(n_demos - 1, max(1, round(heldout_fraction * n_demos)))
@@ -267,8 +267,7 @@ def train(
     if pairs.obs.ndim != 2 or pairs.acts.ndim != 2:
         raise ValueError(f"expert must have obs (N, obs_dim) and acts (N, act_dim), got obs "
                          f"{pairs.obs.shape} and acts {pairs.acts.shape}")
-    if not 0 <= heldout_fraction < 1:
-        raise ValueError(f"heldout_fraction must be in [0, 1), got {heldout_fraction!r}")
+    heldout_fraction = check_fraction("heldout_fraction", heldout_fraction)
     if grad_penalty < 0:
         raise ValueError(f"grad_penalty must be >= 0, got {grad_penalty!r}")
     probe = ppo.make_envs(env, 1)[0]

@@ -44,6 +44,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ilcourse.policies import GaussianPolicy, mlp
+from ilcourse.utils import check_positive_int, check_probability
 
 
 def make_envs(env, n_envs: int) -> list[gym.Env]:
@@ -88,16 +89,8 @@ def _layer_init(net: nn.Sequential, last_std: float) -> nn.Sequential:
     return net
 
 
-def _check_fraction(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not 0 <= value <= 1:
-        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
-    return float(value)
 
 
-def _check_positive_int(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    return int(value)
 
 
 def gae(rewards, values, next_values, terminated, done, gamma: float, gae_lambda: float) -> np.ndarray:
@@ -116,7 +109,7 @@ def gae(rewards, values, next_values, terminated, done, gamma: float, gae_lambda
                       ("done", done)]:
         if np.shape(arr) != rewards.shape:
             raise ValueError(f"{name} must have the shape of rewards {rewards.shape}, got {np.shape(arr)}")
-    gamma, gae_lambda = _check_fraction("gamma", gamma), _check_fraction("gae_lambda", gae_lambda)
+    gamma, gae_lambda = check_probability("gamma", gamma), check_probability("gae_lambda", gae_lambda)
     not_terminated = 1.0 - np.asarray(terminated, dtype=np.float64)
     not_done = 1.0 - np.asarray(done, dtype=np.float64)
     advantages = np.zeros_like(rewards)
@@ -192,11 +185,11 @@ def train(
         episodes that ended in the iteration; nan if none did), ``reward`` (mean reward
         optimised), ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl``, ``clip_fraction``.
     """
-    total_steps = _check_positive_int("total_steps", total_steps)
-    n_envs, n_steps = _check_positive_int("n_envs", n_envs), _check_positive_int("n_steps", n_steps)
-    n_epochs = _check_positive_int("n_epochs", n_epochs)
-    n_minibatches = _check_positive_int("n_minibatches", n_minibatches)
-    gamma, gae_lambda = _check_fraction("gamma", gamma), _check_fraction("gae_lambda", gae_lambda)
+    total_steps = check_positive_int("total_steps", total_steps)
+    n_envs, n_steps = check_positive_int("n_envs", n_envs), check_positive_int("n_steps", n_steps)
+    n_epochs = check_positive_int("n_epochs", n_epochs)
+    n_minibatches = check_positive_int("n_minibatches", n_minibatches)
+    gamma, gae_lambda = check_probability("gamma", gamma), check_probability("gae_lambda", gae_lambda)
     for name, value, low_ok in [("clip_coef", clip_coef, False), ("lr", lr, False),
                                 ("max_grad_norm", max_grad_norm, False), ("obs_clip", obs_clip, False),
                                 ("ent_coef", ent_coef, True),

@@ -44,14 +44,7 @@ from tqdm.auto import tqdm
 
 from ilcourse.algos.sequence import SequenceModel  # RLHF fine-tunes the SFT model (as DAgger builds on BC)
 from ilcourse.envs.language import PreferenceTask
-
-
-def _check_beta(beta) -> float:
-    if not isinstance(beta, (int, float, np.integer, np.floating)) or isinstance(beta, bool):
-        raise TypeError(f"beta must be a number >= 0, got {type(beta).__name__} ({beta!r})")
-    if not np.isfinite(beta) or beta < 0:
-        raise ValueError(f"beta (the KL coefficient) must be a finite number >= 0, got {beta!r}")
-    return float(beta)
+from ilcourse.utils import check_number
 
 
 def _check_pairs(name_a: str, a, name_b: str, b):
@@ -182,7 +175,7 @@ def kl_regularised_optimum(log_pi_ref, reward, beta: float) -> np.ndarray:
     (Take the derivative of (3) in pi(y) under sum_y pi(y) = 1: r(y) - beta (log pi(y)/pi_ref(y) + 1)
     is constant in y.) ``beta = 0`` gives the argmax of r restricted to pi_ref's support.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     log_pi_ref, reward = np.asarray(log_pi_ref, dtype=np.float64), np.asarray(reward, dtype=np.float64)
     if beta == 0:
         best = reward == reward[np.isfinite(log_pi_ref)].max()
@@ -251,7 +244,7 @@ def optimise_policy(model: SequenceModel, task: PreferenceTask, reward, *, beta:
         ``(model, history)`` with lists ``step``, ``kl``, ``proxy``, ``gold`` (exact, every
         ``record_every`` steps) and ``objective`` = proxy - beta kl.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     for name, value in [("n_steps", n_steps), ("n_samples", n_samples), ("record_every", record_every)]:
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
@@ -314,7 +307,7 @@ def softmax_gradient_path(log_pi_ref, reward, gold, *, lr: float = 1.0, n_steps:
     exactly along pi_beta: theta_k = log pi_ref + k lr r, i.e. beta = 1 / (k lr).)
     Returns per-step arrays ``kl``, ``proxy``, ``gold``.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     log_ref = np.asarray(log_pi_ref, dtype=np.float64)
     r, g = np.asarray(reward, dtype=np.float64), np.asarray(gold, dtype=np.float64)
     theta = log_ref.copy()
@@ -341,7 +334,7 @@ def dpo_loss(log_pi_a: torch.Tensor, log_pi_b: torch.Tensor, log_ref_a: torch.Te
     fitting the policy to the comparisons through this loss fits the reward r_pi, and the policy IS
     that reward's pi_beta.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     if beta == 0:
         raise ValueError("DPO needs beta > 0 (the implicit reward is beta log(pi / pi_ref))")
     return bradley_terry_loss(beta * (log_pi_a - log_ref_a), beta * (log_pi_b - log_ref_b), a_preferred)
@@ -357,7 +350,7 @@ def dpo_log_linear(task: PreferenceTask, log_pi_ref, a, b, a_preferred, *, beta:
     w = beta theta, so its minimiser is pi_beta of the fitted reward model: the closed-form pipeline
     without the reward model. Returns log pi_theta over ``task.all_sequences()``.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     seqs = task.all_sequences()
     index = {tuple(y): i for i, y in enumerate(seqs)}
     ia = torch.as_tensor([index[tuple(y)] for y in task.check_sequences(a)])
@@ -384,7 +377,7 @@ def train_dpo(model: SequenceModel, task: PreferenceTask, a, b, a_preferred, *, 
               log_pi_ref=None, n_steps: int = 100, lr: float = 0.01, seed: int = 0):
     """DPO on the GRU policy ``model`` (trained in place from its weights, the SFT model): full-batch
     Adam on ``dpo_loss`` over the given comparisons. Returns ``(model, history)`` with ``loss``."""
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     tok_a, tgt_a = (torch.as_tensor(x) for x in task.encode(a))
     tok_b, tgt_b = (torch.as_tensor(x) for x in task.encode(b))
     _check_pairs("a", tok_a, "b", tok_b)
@@ -423,7 +416,7 @@ def iterated_rlhf(task: PreferenceTask, log_pi_ref, *, n_rounds: int, per_round:
     Returns one dict per round: ``proxy`` (r_phi over all replies), ``log_pi`` (that round's pi_beta),
     ``n_pairs`` (comparisons so far).
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     for name, value in [("n_rounds", n_rounds), ("per_round", per_round)]:
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
@@ -453,7 +446,7 @@ def gradient_estimates(model: SequenceModel, task: PreferenceTask, reward, *, be
 
     Returns ``(exact (P,), estimates (n_draws, P))`` over the P flattened parameters; nothing is trained.
     """
-    beta = _check_beta(beta)
+    beta = check_number("beta", beta, 0.0)  # the KL coefficient
     seqs = task.all_sequences()
     tokens, targets = (torch.as_tensor(x) for x in task.encode(seqs))
     reward_t = torch.as_tensor(np.asarray(reward, dtype=np.float64), dtype=torch.float32)

@@ -51,15 +51,11 @@ import itertools
 
 import numpy as np
 
+from ilcourse.utils import check_int
+
 UNLABELLED = -1  # the oracle's answer where it cannot label a prefix (and the loss's ignore index)
 
 
-def _check_int(name: str, value, low: int) -> int:
-    if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name} must be an int >= {low}, got {type(value).__name__} ({value!r})")
-    if value < low:
-        raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
-    return int(value)
 
 
 def _check_probs(name: str, probs, size: int) -> np.ndarray:
@@ -98,8 +94,8 @@ class RunningSum:
 
     def __init__(self, length: int = 20, modulus: int = 3, digit_probs=(0.6, 0.3, 0.1),
                  shifted_digit_probs=None):
-        self.length = _check_int("length", length, 1)
-        self.modulus = _check_int("modulus", modulus, 2)
+        self.length = check_int("length", length, low=1)
+        self.modulus = check_int("modulus", modulus, low=2)
         self.digit_probs = _check_probs("digit_probs", digit_probs, self.modulus)
         shifted = self.digit_probs[::-1] if shifted_digit_probs is None else shifted_digit_probs
         self.shifted_digit_probs = _check_probs("shifted_digit_probs", shifted, self.modulus)
@@ -109,7 +105,7 @@ class RunningSum:
     # -- prompts and the expert ------------------------------------------------------------
     def sample_prompts(self, n: int, seed: int = 0, shifted: bool = False) -> np.ndarray:
         """n prompts (the user's digits), shape (n, length); ``shifted`` uses the other distribution."""
-        n = _check_int("n", n, 1)
+        n = check_int("n", n, low=1)
         probs = self.shifted_digit_probs if shifted else self.digit_probs
         return np.random.default_rng(seed).choice(self.modulus, size=(n, self.length), p=probs)
 
@@ -194,8 +190,8 @@ class PreferenceTask:
 
     def __init__(self, length: int = 6, n_words: int = 4, word_value=(1.0, 0.3, 0.2, 0.0),
                  repeat_penalty: float = 1.0, demo_repeat_prob: float = 0.02, demo_word_probs=None):
-        self.length = _check_int("length", length, 1)
-        self.n_words = _check_int("n_words", n_words, 2)
+        self.length = check_int("length", length, low=1)
+        self.n_words = check_int("n_words", n_words, low=2)
         if self.n_words**self.length > 200_000:
             raise ValueError(f"n_words ** length must be <= 200000 (it is enumerated), got "
                              f"{self.n_words}**{self.length}")
@@ -248,7 +244,7 @@ class PreferenceTask:
 
     def demonstrations(self, n: int, seed: int = 0) -> np.ndarray:
         """n replies written by the demonstrator (the SFT data), shape (n, length)."""
-        n = _check_int("n", n, 1)
+        n = check_int("n", n, low=1)
         rng = np.random.default_rng(seed)
         seqs = np.empty((n, self.length), dtype=np.int64)
         seqs[:, 0] = rng.choice(self.n_words, size=n, p=self.demo_word_probs)
