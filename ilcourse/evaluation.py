@@ -67,7 +67,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilcourse.data import Trajectory
-from ilcourse.utils import check_int, check_number
+from ilcourse.utils import check_finite_array, check_int, check_number
 
 __all__ = [
     "Episodes",
@@ -448,3 +448,46 @@ def difference_ci(a, b, *, level: float = 0.95) -> Interval:
     if np.all((a == 0) | (a == 1)) and np.all((b == 0) | (b == 1)):
         ci = Interval(ci.estimate, max(ci.low, -1.0), min(ci.high, 1.0), ci.level)
     return ci
+
+
+def ratio_ci(numerator, denominator, *, level: float = 0.95) -> Interval:
+    """Interval for mean(numerator) / mean(denominator) under the crossed design.
+
+    For the covariate-shift ratio: ``numerator`` = per-episode action errors on the learner's own
+    states, ``denominator`` = on the expert's states, one row per training seed, the SAME episode
+    seeds in every row and both arrays (shapes (S, E)). The ratio R = N / D is linearised (the
+    delta method, as for Fieller's ratio): Z = N - R D has mean 0 at the true R, so its crossed
+    variance (``mean_ci``'s ANOVA estimate, in which an episode's difficulty shared by both arrays
+    cancels) gives se(log R) = sqrt(Var(mean Z)) / mean(N), and the interval is
+    exp(log R +- t_{S-1} se): it stays positive and is skewed as a ratio is.
+
+    Arrays whose columns are different episodes ((S, E) and (S, M), or 1-D of any lengths for one
+    policy): Var(log R) = Var(N)/N^2 + Var(D)/D^2 - 2 Cov(N, D)/(N D), each variance the crossed
+    estimate of its own array and the covariance that of the seed means (row i of both arrays is
+    one trained policy). ``tests/test_stats_ratio.py`` checks coverage by simulation.
+    """
+    from scipy import stats as scipy_stats
+
+    level = _level(level)
+    num = np.atleast_2d(check_finite_array("numerator", numerator))
+    den = np.atleast_2d(check_finite_array("denominator", denominator))
+    if num.ndim != 2 or den.ndim != 2 or num.shape[0] != den.shape[0] or 0 in num.shape + den.shape:
+        raise ValueError(f"numerator and denominator must be non-empty, (n,) or (n_seeds, n) with the "
+                         f"same n_seeds, got shapes {np.shape(numerator)} and {np.shape(denominator)}")
+    n_mean, d_mean = float(num.mean()), float(den.mean())
+    if d_mean <= 0 or n_mean <= 0:
+        raise ValueError(f"numerator and denominator must have positive means (errors, costs), got "
+                         f"{n_mean} and {d_mean}")
+    ratio = n_mean / d_mean
+    if num.shape == den.shape:
+        var, df = _variance_of_mean(num - ratio * den)
+        var_log = var / n_mean**2
+    else:
+        var_n, df_n = _variance_of_mean(num)
+        var_d, df_d = _variance_of_mean(den)
+        S = num.shape[0]
+        cov = float(np.cov(num.mean(1), den.mean(1), ddof=1)[0, 1]) / S if S > 1 else 0.0
+        var_log = max(var_n / n_mean**2 + var_d / d_mean**2 - 2 * cov / (n_mean * d_mean), 0.0)
+        df = min(df_n, df_d)
+    half = float(scipy_stats.t.ppf(0.5 + level / 2, df)) * np.sqrt(var_log)
+    return Interval(ratio, float(ratio * np.exp(-half)), float(ratio * np.exp(half)), level)

@@ -327,7 +327,11 @@ def dataset_shift(trajectories, data_obs, *, max_samples: int = 500, seed: int =
 
 def ratio_bootstrap_ci(numerator, denominator, *, level: float = 0.95, n_boot: int = 2000,
                        seed: int = 0):
-    """Percentile bootstrap interval for mean(numerator) / mean(denominator).
+    """Percentile bootstrap interval for mean(numerator) / mean(denominator), NESTED design.
+
+    Kept for comparison: it resamples seeds, then episodes within each seed, as if every seed had
+    its own episodes. The course's episodes are crossed with its seeds; assert claims on
+    ``ilcourse.evaluation.ratio_ci``, which estimates the crossed variance.
 
     For BC's covariate shift: ``numerator`` = per-episode action errors on the learner's own
     states, ``denominator`` = on the expert's states (``on_policy_vs_expert_error``). Shapes:
