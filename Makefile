@@ -12,7 +12,7 @@ PYTEST_ARGS ?=
 # Two workers fit a 2-core laptop; --dist loadfile keeps each notebook's cells on one worker.
 WORKERS ?= 2
 
-.PHONY: setup lab test test-fast lint notebooks-clean demo lock student grade clean
+.PHONY: setup lab test test-fast lint notebooks-clean bench lock student grade clean
 
 setup: $(STAMP)
 
@@ -57,7 +57,7 @@ test-fast: setup
 	  -m "not integration" tests $(PYTEST_ARGS); status=$$?; \
 	echo "make test-fast: unit tests took $$(( $$(date +%s) - start )) s"; exit $$status
 
-demo: setup
+bench: setup
 	MPLBACKEND=Agg $(PY) benchmarks/bench_reacher.py
 	MPLBACKEND=Agg $(PY) benchmarks/bench_pushbox.py
 
