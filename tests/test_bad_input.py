@@ -153,6 +153,12 @@ CASES = [
     ("ppo: gamma 2", lambda p: ppo.train(SteerEnv, gamma=2.0), ValueError, ["gamma", "[0, 1]", "got 2.0"]),
     ("ppo: n_envs 0", lambda p: ppo.train(SteerEnv, n_envs=0), ValueError, ["n_envs", ">= 1", "got 0"]),
     # One convention everywhere (the shared checks of ilcourse.utils): a wrong TYPE is a TypeError.
+    ("PPOConfig: n_epochs 0", lambda p: ppo.PPOConfig(n_epochs=0), ValueError, ["n_epochs", ">= 1", "got 0"]),
+    ("PPOConfig: lr 'fast'", lambda p: ppo.PPOConfig(lr="fast"), TypeError, ["lr", "> 0", "str ('fast')"]),
+    ("ppo: an unknown setting", lambda p: ppo.train(SteerEnv, n_env=4), TypeError,
+     ["unknown PPO setting", "'n_env'", "n_envs"]),
+    ("ppo: config not a PPOConfig", lambda p: ppo.train(SteerEnv, {"n_envs": 4}), TypeError,
+     ["config", "PPOConfig", "got dict"]),
     ("ppo: n_envs 2.5", lambda p: ppo.train(SteerEnv, n_envs=2.5), TypeError,
      ["n_envs", ">= 1", "float (2.5)"]),
     ("bc: n_epochs 2.5", lambda p: bc.train(_data(), n_epochs=2.5), TypeError, ["n_epochs", "float (2.5)"]),

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
 
 import gymnasium as gym
 import numpy as np
@@ -44,7 +45,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ilcourse.policies import GaussianPolicy, mlp
-from ilcourse.utils import check_positive_int, check_probability
+from ilcourse.utils import check_number, check_positive, check_positive_int, check_probability
 
 
 def make_envs(env, n_envs: int) -> list[gym.Env]:
@@ -121,52 +122,91 @@ def gae(rewards, values, next_values, terminated, done, gamma: float, gae_lambda
     return advantages
 
 
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO's hyperparameters (CleanRL's ``Args``); ``__post_init__`` checks them once, so the
+    training loop below carries no validation. ``train(env, n_envs=4)`` builds one for you."""
+
+    total_steps: int = 60_000
+    """Environment steps in all (summed over the copies)."""
+    n_envs: int = 8
+    """Env copies stepped in lockstep (batch = n_envs * n_steps transitions per update)."""
+    n_steps: int = 64
+    """Steps per copy per iteration."""
+    gamma: float = 0.99
+    """The discount, in [0, 1]. 0.99 suits Steer's short episodes; on the Reacher (dense distance
+    reward, 100 steps) use 0.9: at 0.99 neither this PPO nor SB3's learns to reach in 300k steps,
+    at 0.9 this one gets ~0.95 of the expert's normalised return (``benchmarks/bench_ppo.py``)."""
+    gae_lambda: float = 0.95
+    """GAE's lambda, in [0, 1]."""
+    n_epochs: int = 5
+    """Passes over each batch."""
+    n_minibatches: int = 2
+    """Minibatches per pass (5 x 2 = 10 gradient steps per batch: on Steer as sample-efficient as
+    CleanRL's 10 x 32 and ~2x cheaper)."""
+    clip_coef: float = 0.2
+    """epsilon of the clipped surrogate, > 0."""
+    ent_coef: float = 0.0
+    """c_H, the entropy bonus's weight, >= 0."""
+    vf_coef: float = 0.5
+    """c_v, the value loss's weight, >= 0."""
+    lr: float = 1e-3
+    """Adam's step size, > 0."""
+    anneal_lr: bool = True
+    """Decay the step size linearly to 0 over training."""
+    max_grad_norm: float = 0.5
+    """The global gradient norm is clipped to this, > 0."""
+    hidden: tuple = (64, 64)
+    """Hidden layers of the actor and of the critic."""
+    init_log_std: float = -0.5
+    """Initial log sigma of the Gaussian policy."""
+    normalize_obs: bool = True
+    """Running normalisation of the observations (module docstring)."""
+    normalize_rewards: bool = True
+    """Rewards divided by the running std of the discounted return (module docstring)."""
+    obs_clip: float = 10.0
+    """Normalised observations are clipped to [-obs_clip, obs_clip] (with normalize_obs), > 0."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "n_envs", "n_steps", "n_epochs", "n_minibatches"):
+            check_positive_int(name, getattr(self, name))
+        for name in ("gamma", "gae_lambda"):
+            check_probability(name, getattr(self, name))
+        for name in ("clip_coef", "lr", "max_grad_norm", "obs_clip"):
+            check_positive(name, getattr(self, name))
+        for name in ("ent_coef", "vf_coef"):
+            check_number(name, getattr(self, name), 0.0)
+        check_number("init_log_std", self.init_log_std)
+        object.__setattr__(self, "hidden", tuple(check_positive_int("hidden[i]", h) for h in self.hidden))
+
+
+def make_config(config: PPOConfig | None = None, **overrides) -> PPOConfig:
+    """``config`` (default: ``PPOConfig()``) with ``overrides`` replaced, each name checked."""
+    if config is not None and not isinstance(config, PPOConfig):
+        raise TypeError(f"config must be a PPOConfig or None, got {type(config).__name__}")
+    unknown = sorted(set(overrides) - {f.name for f in fields(PPOConfig)})
+    if unknown:
+        raise TypeError(f"unknown PPO setting {unknown[0]!r}: expected one of the fields of PPOConfig "
+                        f"{[f.name for f in fields(PPOConfig)]}")
+    return replace(config or PPOConfig(), **overrides)
+
+
 def train(
     env,
+    config: PPOConfig | None = None,
     *,
-    total_steps: int = 60_000,
-    n_envs: int = 8,
-    n_steps: int = 64,
-    gamma: float = 0.99,
-    gae_lambda: float = 0.95,
-    n_epochs: int = 5,
-    n_minibatches: int = 2,
-    clip_coef: float = 0.2,
-    ent_coef: float = 0.0,
-    vf_coef: float = 0.5,
-    lr: float = 1e-3,
-    anneal_lr: bool = True,
-    max_grad_norm: float = 0.5,
-    hidden=(64, 64),
-    init_log_std: float = -0.5,
-    normalize_obs: bool = True,
-    normalize_rewards: bool = True,
-    obs_clip: float = 10.0,
     reward_fn: Callable[[dict], np.ndarray] | None = None,
     callback: Callable[[int, GaussianPolicy, dict], bool | None] | None = None,
     seed: int = 0,
     verbose: bool = False,
+    **settings,
 ):
     """Train a Gaussian policy with PPO on ``env`` (Box observations and actions).
 
     Args:
         env: a Gymnasium id, a zero-argument callable making the env, or an env from gym.make.
-        total_steps: environment steps in all (summed over the copies).
-        n_envs, n_steps: env copies stepped in lockstep, and steps per copy per iteration
-            (batch = n_envs * n_steps transitions per update).
-        gamma, gae_lambda: the discount gamma and GAE's lambda, both in [0, 1]. The default 0.99
-            suits Steer's short episodes; on the Reacher (dense distance reward, 100 steps) use
-            gamma = 0.9: at 0.99 neither this PPO nor SB3's learns to reach in 300k steps, at 0.9
-            this one gets ~0.94 of the expert's normalised return (``benchmarks/bench_ppo.py reacher``).
-        n_epochs, n_minibatches: passes over each batch, and minibatches per pass (10 gradient
-            steps per batch: on Steer as sample-efficient as CleanRL's 10 x 32 and ~2x cheaper).
-        clip_coef: epsilon of the clipped surrogate. ent_coef, vf_coef: c_H and c_v.
-        lr, anneal_lr: Adam's step size, decayed linearly to 0 over training when anneal_lr.
-        max_grad_norm: the global gradient norm is clipped to this.
-        hidden, init_log_std: the networks' hidden layers (actor and critic alike) and the
-            initial log sigma of the policy.
-        normalize_obs, normalize_rewards: the running normalisations of the module docstring.
-        obs_clip: normalised observations are clipped to [-obs_clip, obs_clip] (with normalize_obs).
+        config, settings: the hyperparameters, a ``PPOConfig``, with any of its fields given as
+            keywords replacing the config's (``train(env, total_steps=20_000, gamma=0.9)``).
         reward_fn: replaces the env's reward. Called once per iteration, after the rollout and
             before GAE, with ``batch``, a dict of arrays of shape (n_steps, n_envs, ...):
             ``obs``, ``acts`` (the actions the env executed, clipped to its bounds),
@@ -185,37 +225,27 @@ def train(
         episodes that ended in the iteration; nan if none did), ``reward`` (mean reward
         optimised), ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl``, ``clip_fraction``.
     """
-    total_steps = check_positive_int("total_steps", total_steps)
-    n_envs, n_steps = check_positive_int("n_envs", n_envs), check_positive_int("n_steps", n_steps)
-    n_epochs = check_positive_int("n_epochs", n_epochs)
-    n_minibatches = check_positive_int("n_minibatches", n_minibatches)
-    gamma, gae_lambda = check_probability("gamma", gamma), check_probability("gae_lambda", gae_lambda)
-    for name, value, low_ok in [("clip_coef", clip_coef, False), ("lr", lr, False),
-                                ("max_grad_norm", max_grad_norm, False), ("obs_clip", obs_clip, False),
-                                ("ent_coef", ent_coef, True),
-                                ("vf_coef", vf_coef, True)]:
-        number = not isinstance(value, bool) and isinstance(value, (int, float, np.floating))
-        if not number or not np.isfinite(value) or value < 0 or (value == 0 and not low_ok):
-            raise ValueError(f"{name} must be a number {'>= 0' if low_ok else '> 0'}, got {value!r}")
+    cfg = make_config(config, **settings)
     if reward_fn is not None and not callable(reward_fn):
         raise TypeError(f"reward_fn must be callable batch -> rewards, got {type(reward_fn).__name__}")
+    n_envs, n_steps, gamma = cfg.n_envs, cfg.n_steps, cfg.gamma  # the loop's most used symbols
     envs = make_envs(env, n_envs)
     obs_space, act_space = envs[0].observation_space, envs[0].action_space
     if not isinstance(obs_space, gym.spaces.Box) or not isinstance(act_space, gym.spaces.Box):
         raise TypeError(f"env must have Box observation and action spaces, got {obs_space} and {act_space}")
     obs_dim, act_dim = obs_space.shape[0], act_space.shape[0]
     batch_size = n_envs * n_steps
-    minibatch_size = max(1, batch_size // n_minibatches)
-    n_iterations = max(1, total_steps // batch_size)
+    minibatch_size = max(1, batch_size // cfg.n_minibatches)
+    n_iterations = max(1, cfg.total_steps // batch_size)
 
     torch.manual_seed(seed)
-    policy = GaussianPolicy(obs_dim, act_dim, hidden, seed, init_log_std=init_log_std)
+    policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, seed, init_log_std=cfg.init_log_std)
     _layer_init(policy.net, last_std=0.01)
-    if normalize_obs:
-        policy.obs_clip = float(obs_clip)
-    critic = _layer_init(mlp(obs_dim, 1, tuple(hidden)), last_std=1.0)  # V_phi(s)
+    if cfg.normalize_obs:
+        policy.obs_clip = float(cfg.obs_clip)
+    critic = _layer_init(mlp(obs_dim, 1, tuple(cfg.hidden)), last_std=1.0)  # V_phi(s)
     params = [*policy.parameters(), *critic.parameters()]
-    optimizer = torch.optim.Adam(params, lr=lr, eps=1e-5, foreach=True)
+    optimizer = torch.optim.Adam(params, lr=cfg.lr, eps=1e-5, foreach=True)
     noise = torch.Generator().manual_seed(seed)
     obs_rms, ret_rms = RunningMeanStd((obs_dim,)), RunningMeanStd()
     discounted_return = np.zeros(n_envs)  # for the reward scale (NormalizeReward)
@@ -232,8 +262,8 @@ def train(
     low, high = act_space.low, act_space.high
 
     for iteration in tqdm(range(n_iterations), desc="ppo", disable=not verbose):
-        if anneal_lr:
-            optimizer.param_groups[0]["lr"] = lr * (1.0 - iteration / n_iterations)
+        if cfg.anneal_lr:
+            optimizer.param_groups[0]["lr"] = cfg.lr * (1.0 - iteration / n_iterations)
         buf = {"obs": np.zeros((n_steps, n_envs, obs_dim), np.float32),
                "acts": np.zeros((n_steps, n_envs, act_dim), np.float32),
                "next_obs": np.zeros((n_steps, n_envs, obs_dim), np.float32),
@@ -276,7 +306,7 @@ def train(
                                  f"got shape {rewards.shape} (finite: {bool(np.all(np.isfinite(rewards)))})")
         history["reward"].append(float(rewards.mean()))
         done = buf["terminated"] | buf["truncated"]
-        if normalize_rewards:
+        if cfg.normalize_rewards:
             # Scale by the running std of the discounted return, reset at episode ends.
             for t in range(n_steps):
                 discounted_return = discounted_return * gamma + rewards[t]
@@ -288,7 +318,7 @@ def train(
         with torch.no_grad():
             v = value(torch.as_tensor(buf["obs"])).numpy()
             v_next = value(torch.as_tensor(buf["next_obs"])).numpy()
-        advantages = gae(rewards, v, v_next, buf["terminated"], done, gamma, gae_lambda)
+        advantages = gae(rewards, v, v_next, buf["terminated"], done, gamma, cfg.gae_lambda)
         returns = advantages + v
 
         # UPDATE: n_epochs of minibatch Adam on the clipped surrogate + value loss - entropy.
@@ -298,7 +328,7 @@ def train(
         b_adv = torch.as_tensor(advantages.reshape(batch_size), dtype=torch.float32)
         b_ret = torch.as_tensor(returns.reshape(batch_size), dtype=torch.float32)
         stats = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clip_fraction": []}
-        for _ in range(n_epochs):
+        for _ in range(cfg.n_epochs):
             perm = torch.randperm(batch_size, generator=noise)
             for s in range(0, batch_size, minibatch_size):
                 mb = perm[s : s + minibatch_size]
@@ -308,23 +338,24 @@ def train(
                 ratio = log_ratio.exp()  # rho_t
                 adv = b_adv[mb]
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)  # advantage normalisation
-                policy_loss = torch.max(-adv * ratio, -adv * ratio.clamp(1 - clip_coef, 1 + clip_coef)).mean()
+                clipped = ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+                policy_loss = torch.max(-adv * ratio, -adv * clipped).mean()
                 value_loss = 0.5 * ((value(b_obs[mb]) - b_ret[mb]) ** 2).mean()
                 entropy = dist.entropy().sum(-1).mean()
-                loss = policy_loss + vf_coef * value_loss - ent_coef * entropy
+                loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
                 optimizer.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_(params, max_grad_norm)
+                nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
                 optimizer.step()
                 with torch.no_grad():  # diagnostics: KL(old || new) estimate (Schulman's k3)
                     stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
-                    stats["clip_fraction"].append(((ratio - 1).abs() > clip_coef).float().mean().item())
+                    stats["clip_fraction"].append(((ratio - 1).abs() > cfg.clip_coef).float().mean().item())
                 stats["policy_loss"].append(policy_loss.item())
                 stats["value_loss"].append(value_loss.item())
                 stats["entropy"].append(entropy.item())
 
         # Observation statistics: updated after the update, so they are frozen within an iteration.
-        if normalize_obs:
+        if cfg.normalize_obs:
             obs_rms.update(buf["obs"].reshape(batch_size, obs_dim).astype(np.float64))
             policy.obs_mean = torch.as_tensor(obs_rms.mean, dtype=torch.float32)
             policy.obs_std = torch.as_tensor(np.sqrt(obs_rms.var), dtype=torch.float32).clamp_min(1e-4)
