@@ -47,6 +47,8 @@ with which notebook 06 checks the theory to 1e-6.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields, replace
+
 import numpy as np
 import torch
 from torch import nn
@@ -56,7 +58,7 @@ from ilcourse import theory
 from ilcourse.algos import ppo
 from ilcourse.data import Trajectory, Transitions
 from ilcourse.policies import mlp
-from ilcourse.utils import check_fraction
+from ilcourse.utils import check_fraction, check_number, check_positive, check_positive_int
 
 REWARD_FORMS = ("-log(1-D)", "log(D)", "log(D)-log(1-D)")
 
@@ -180,25 +182,149 @@ def split_demonstrations(n_demos: int, heldout_fraction: float, seed: int = 0):
     return np.sort(perm[n_held:]), np.sort(perm[:n_held])
 
 
+@dataclass(frozen=True)
+class GAILConfig:
+    """GAIL's hyperparameters (PPO's own are ``ppo_kwargs``/``ppo.PPOConfig``). ``__post_init__``
+    checks them once, so ``train`` below reads as its pseudocode."""
+
+    total_steps: int = 60_000
+    """Environment steps of PPO in all."""
+    reward_form: str = "log(D)-log(1-D)"
+    """One of ``REWARD_FORMS`` (module docstring). The default, the logit, has no fixed sign, but
+    no form is free of the termination bias."""
+    disc_hidden: tuple = (64, 64)
+    """Hidden layers of the discriminator MLP."""
+    disc_lr: float = 3e-4
+    """Adam's step size for the discriminator."""
+    disc_epochs: int = 1
+    """Passes over each rollout's policy pairs per iteration."""
+    disc_batch_size: int = 128
+    """Policy pairs (and as many expert pairs) per discriminator step."""
+    grad_penalty: float = 1.0
+    """Weight of the R1 gradient penalty on the expert pairs (0 = off): it penalises the slope of
+    D's logit at the demonstrated pairs, a guard against a discriminator that memorises a handful
+    of demonstrations."""
+    heldout_fraction: float = 0.2
+    """Share of the DEMONSTRATIONS held out (whole ones, ``split_demonstrations``) to measure the
+    discriminator's accuracy on expert pairs it never trained on, where memorising the training
+    demonstrations would show first. With one demonstration nothing is held out (accuracy NaN)."""
+    absorbing_index: int | str | None = "auto"
+    """The observation index of an absorbing-state flag whose action the discriminator ignores;
+    "auto" reads ``OBS_LAYOUT['absorbing']`` from the env if any."""
+    disc_features: tuple | None = None
+    """Observation indices the discriminator sees (default: all). The reward is then a function of
+    these features and the action only. With random goals and a handful of demonstrations, a
+    discriminator that sees the absolute goal position tells expert from policy by the GOAL (4
+    demonstrations = 4 goals), which the policy cannot change; giving it only what the policy
+    controls (relative position, velocity) makes its reward about behaviour. This is a prior on
+    the reward, like IRL's features."""
+    task_reward_weight: float = 0.0
+    """w in r = r_D + w * r_env: GAIL plus the task's own reward (0 = pure imitation)."""
+    accept_termination_bias: bool = False
+    """False refuses, with a ValueError naming the fix, an env that declares it can terminate
+    before its horizon (``terminates_early``), demonstrations that end in a terminal state, and,
+    for an env that declares nothing, the first rollout in which an episode terminates. True trains
+    anyway (notebook 06 measures the bias this causes)."""
+
+    def __post_init__(self):
+        check_positive_int("total_steps", self.total_steps)
+        _check_reward_form(self.reward_form)
+        object.__setattr__(self, "disc_hidden",
+                           tuple(check_positive_int("disc_hidden[i]", h) for h in self.disc_hidden))
+        check_positive("disc_lr", self.disc_lr)
+        check_positive_int("disc_epochs", self.disc_epochs)
+        check_positive_int("disc_batch_size", self.disc_batch_size)
+        check_number("grad_penalty", self.grad_penalty, 0.0)
+        check_fraction("heldout_fraction", self.heldout_fraction)
+        index = self.absorbing_index
+        if not (index in ("auto", None) or isinstance(index, (int, np.integer))):
+            raise TypeError(f"absorbing_index must be 'auto', None or an observation index, got "
+                            f"{self.absorbing_index!r}")
+        if self.disc_features is not None:
+            features = np.asarray(self.disc_features).ravel()
+            if features.size == 0 or not np.issubdtype(features.dtype, np.integer):
+                raise ValueError(f"disc_features must be observation indices (ints), "
+                                 f"got {self.disc_features!r}")
+            object.__setattr__(self, "disc_features", tuple(int(i) for i in features))
+        check_number("task_reward_weight", self.task_reward_weight)
+
+
+def _make_config(config, settings: dict) -> GAILConfig:
+    if config is not None and not isinstance(config, GAILConfig):
+        raise TypeError(f"config must be a GAILConfig or None, got {type(config).__name__}")
+    names = [f.name for f in fields(GAILConfig)]
+    unknown = sorted(set(settings) - set(names))
+    if unknown:
+        raise TypeError(f"unknown GAIL setting {unknown[0]!r}: expected one of the fields of GAILConfig "
+                        f"{names} (PPO's go in ppo_kwargs)")
+    return replace(config or GAILConfig(), **settings)
+
+
+def _expert_data(env, expert, cfg: GAILConfig, seed: int):
+    """The checks that need the env and the demonstrations, and GAIL's data set-up: returns
+    (train_set, heldout, heldout_demos, features, absorbing column, obs_dim, act_dim)."""
+    if isinstance(expert, Transitions):
+        trajectories, pairs = None, expert
+    else:
+        trajectories = list(expert) if isinstance(expert, (list, tuple)) else None
+        if not trajectories or not all(isinstance(t, Trajectory) for t in trajectories):
+            raise TypeError("expert must be a non-empty list of ilcourse.data.Trajectory or "
+                            f"ilcourse.data.Transitions, got {type(expert).__name__}")
+        pairs = Transitions.from_trajectories(trajectories)
+    if pairs.obs.ndim != 2 or pairs.acts.ndim != 2:
+        raise ValueError(f"expert must have obs (N, obs_dim) and acts (N, act_dim), got obs "
+                         f"{pairs.obs.shape} and acts {pairs.acts.shape}")
+    probe = ppo.make_envs(env, 1)[0]
+    obs_dim, act_dim = probe.observation_space.shape[0], probe.action_space.shape[0]
+    declared = terminates_early(probe)
+    layout = getattr(probe.unwrapped, "OBS_LAYOUT", {})  # wrappers do not forward attributes
+    env_name = type(probe.unwrapped).__name__
+    probe.close()
+    if pairs.obs.shape[1] != obs_dim or pairs.acts.shape[1] != act_dim:
+        raise ValueError(f"expert pairs must match the env: obs dim {obs_dim} and act dim {act_dim}, "
+                         f"got obs {pairs.obs.shape} and acts {pairs.acts.shape}")
+    if trajectories is None and cfg.heldout_fraction != 0:
+        raise ValueError(f"heldout_fraction={cfg.heldout_fraction!r} holds out whole demonstrations, and "
+                         "Transitions has no episode boundaries: pass the demonstrations as a list of "
+                         "Trajectory (what ilcourse.data.rollout returns), or heldout_fraction=0")
+    absorbing_index = cfg.absorbing_index
+    if absorbing_index == "auto":
+        absorbing_index = layout["absorbing"].start if "absorbing" in layout else None
+    if not cfg.accept_termination_bias:
+        if declared:
+            raise _termination_error(f"the env ({env_name}) terminates episodes before "
+                                     "its horizon (it declares terminates_early=True)")
+        if trajectories is not None and any(t.terminal for t in trajectories):
+            raise _termination_error("the demonstrations end in terminal states (Trajectory.terminal): they "
+                                     "were recorded where episodes terminate before the horizon")
+    features = np.arange(obs_dim) if cfg.disc_features is None else np.asarray(cfg.disc_features, dtype=int)
+    if features.min() < 0 or features.max() >= obs_dim:
+        raise ValueError(f"disc_features must be observation indices in [0, {obs_dim}), "
+                         f"got {cfg.disc_features!r}")
+    if absorbing_index is not None:
+        if absorbing_index not in features:
+            features = np.append(features, absorbing_index)
+        absorbing_index = int(np.flatnonzero(features == absorbing_index)[0])  # its column in D's input
+
+    if trajectories is None:
+        train_set, heldout, heldout_demos = pairs, pairs[np.arange(0)], np.arange(0)
+    else:
+        train_demos, heldout_demos = split_demonstrations(len(trajectories), cfg.heldout_fraction, seed)
+        train_set = Transitions.from_trajectories([trajectories[i] for i in train_demos])
+        heldout = (Transitions.from_trajectories([trajectories[i] for i in heldout_demos])
+                   if len(heldout_demos) else pairs[np.arange(0)])
+    return train_set, heldout, heldout_demos, features, absorbing_index, obs_dim, act_dim
+
+
 def train(
     env,
     expert,
+    config: GAILConfig | None = None,
     *,
-    total_steps: int = 60_000,
-    reward_form: str = "log(D)-log(1-D)",
-    disc_hidden=(64, 64),
-    disc_lr: float = 3e-4,
-    disc_epochs: int = 1,
-    disc_batch_size: int = 128,
-    grad_penalty: float = 1.0,
-    heldout_fraction: float = 0.2,
-    absorbing_index: int | str | None = "auto",
-    disc_features=None,
-    task_reward_weight: float = 0.0,
-    accept_termination_bias: bool = False,
     ppo_kwargs: dict | None = None,
     seed: int = 0,
     verbose: bool = False,
+    **settings,
 ):
     """GAIL: alternate one discriminator fit and one PPO update per iteration.
 
@@ -220,31 +346,8 @@ def train(
         expert: the demonstrations: a list of ``Trajectory`` (what ``rollout`` returns; needed for
             a held-out split), or ``Transitions`` (obs (N, obs_dim), acts (N, act_dim)) with
             ``heldout_fraction=0``.
-        reward_form: one of ``REWARD_FORMS`` (module docstring). The default, the logit, has no
-            fixed sign, but no form is free of the termination bias.
-        disc_hidden, disc_lr, disc_epochs, disc_batch_size: the discriminator MLP and its fit.
-        grad_penalty: weight of the R1 gradient penalty on the expert pairs (0 = off): it
-            penalises the slope of D's logit at the demonstrated pairs, a guard against a
-            discriminator that memorises a handful of demonstrations.
-        heldout_fraction: share of the DEMONSTRATIONS held out (whole ones, ``split_demonstrations``)
-            to measure the discriminator's accuracy on expert pairs it never trained on, where
-            memorising the training demonstrations would show first. With one demonstration
-            nothing is held out (accuracy NaN).
-        absorbing_index: the observation index of an absorbing-state flag whose action the
-            discriminator ignores; "auto" reads ``OBS_LAYOUT['absorbing']`` from the env if any.
-        disc_features: observation indices the discriminator sees (default: all). The reward
-            is then a function of these features and the action only. With random goals and a
-            handful of demonstrations, a discriminator that sees the absolute goal position tells
-            expert from policy by the GOAL (4 demonstrations = 4 goals), which the policy cannot
-            change; giving it only what the policy controls (relative position, velocity) makes
-            its reward about behaviour. This is a prior on the reward, like IRL's features.
-        task_reward_weight: w in r = r_D + w * r_env: GAIL plus the task's own reward (0 = pure
-            imitation, the default).
-        accept_termination_bias: False (default) refuses, with a ValueError naming the fix, an env
-            that declares it can terminate before its horizon (``terminates_early``), demonstrations
-            that end in a terminal state, and, for an env that declares nothing, the first rollout
-            in which an episode terminates. True trains anyway (notebook 06, section 6, measures the
-            bias this causes).
+        config, settings: the hyperparameters, a ``GAILConfig``, any of its fields given as
+            keywords replacing the config's (``train(env, demos, total_steps=40_000)``).
         ppo_kwargs: passed to ``ppo.train`` (n_envs, n_steps, lr, ...).
 
     Returns:
@@ -255,74 +358,23 @@ def train(
         pairs) and ``policy_accuracy`` (D < 1/2 on the policy's pairs), and ``heldout_demos``
         (the indices of the held-out demonstrations in ``expert``).
     """
-    _check_reward_form(reward_form)
-    if isinstance(expert, Transitions):
-        trajectories, pairs = None, expert
-    else:
-        trajectories = list(expert) if isinstance(expert, (list, tuple)) else None
-        if not trajectories or not all(isinstance(t, Trajectory) for t in trajectories):
-            raise TypeError("expert must be a non-empty list of ilcourse.data.Trajectory or "
-                            f"ilcourse.data.Transitions, got {type(expert).__name__}")
-        pairs = Transitions.from_trajectories(trajectories)
-    if pairs.obs.ndim != 2 or pairs.acts.ndim != 2:
-        raise ValueError(f"expert must have obs (N, obs_dim) and acts (N, act_dim), got obs "
-                         f"{pairs.obs.shape} and acts {pairs.acts.shape}")
-    heldout_fraction = check_fraction("heldout_fraction", heldout_fraction)
-    if grad_penalty < 0:
-        raise ValueError(f"grad_penalty must be >= 0, got {grad_penalty!r}")
-    probe = ppo.make_envs(env, 1)[0]
-    obs_dim, act_dim = probe.observation_space.shape[0], probe.action_space.shape[0]
-    if pairs.obs.shape[1] != obs_dim or pairs.acts.shape[1] != act_dim:
-        probe.close()
-        raise ValueError(f"expert pairs must match the env: obs dim {obs_dim} and act dim {act_dim}, "
-                         f"got obs {pairs.obs.shape} and acts {pairs.acts.shape}")
-    if trajectories is None and heldout_fraction != 0:
-        probe.close()
-        raise ValueError(f"heldout_fraction={heldout_fraction!r} holds out whole demonstrations, and "
-                         "Transitions has no episode boundaries: pass the demonstrations as a list of "
-                         "Trajectory (what ilcourse.data.rollout returns), or heldout_fraction=0")
-    declared = terminates_early(probe)
-    if absorbing_index == "auto":
-        layout = getattr(probe.unwrapped, "OBS_LAYOUT", {})  # wrappers do not forward attributes
-        absorbing_index = layout["absorbing"].start if "absorbing" in layout else None
-    probe.close()
-    if not accept_termination_bias:
-        if declared:
-            raise _termination_error(f"the env ({type(probe.unwrapped).__name__}) terminates episodes before "
-                                     "its horizon (it declares terminates_early=True)")
-        if trajectories is not None and any(t.terminal for t in trajectories):
-            raise _termination_error("the demonstrations end in terminal states (Trajectory.terminal): they "
-                                     "were recorded where episodes terminate before the horizon")
-    features = np.arange(obs_dim) if disc_features is None else np.asarray(disc_features, dtype=int).ravel()
-    if features.size == 0 or features.min() < 0 or features.max() >= obs_dim:
-        raise ValueError(f"disc_features must be observation indices in [0, {obs_dim}), "
-                         f"got {disc_features!r}")
-    if absorbing_index is not None:
-        if absorbing_index not in features:
-            features = np.append(features, absorbing_index)
-        absorbing_index = int(np.flatnonzero(features == absorbing_index)[0])  # its column in D's input
+    cfg = _make_config(config, settings)
+    train_set, heldout, heldout_demos, features, absorbing_index, obs_dim, act_dim = _expert_data(
+        env, expert, cfg, seed)
     features_t = torch.as_tensor(features)
-
-    if trajectories is None:
-        train_set, heldout, heldout_demos = pairs, pairs[np.arange(0)], np.arange(0)
-    else:
-        train_demos, heldout_demos = split_demonstrations(len(trajectories), heldout_fraction, seed)
-        train_set = Transitions.from_trajectories([trajectories[i] for i in train_demos])
-        heldout = (Transitions.from_trajectories([trajectories[i] for i in heldout_demos])
-                   if len(heldout_demos) else pairs[np.arange(0)])
     e_obs = torch.as_tensor(train_set.obs[:, features], dtype=torch.float32)
     e_act = torch.as_tensor(train_set.acts, dtype=torch.float32)
     h_obs = torch.as_tensor(heldout.obs[:, features], dtype=torch.float32)
     h_act = torch.as_tensor(heldout.acts, dtype=torch.float32)
-    disc = Discriminator(len(features), act_dim, disc_hidden, e_obs.mean(0), e_obs.std(0, unbiased=False),
+    disc = Discriminator(len(features), act_dim, cfg.disc_hidden, e_obs.mean(0), e_obs.std(0, unbiased=False),
                          absorbing_index, seed)
-    optimizer = torch.optim.Adam(disc.parameters(), lr=disc_lr)
+    optimizer = torch.optim.Adam(disc.parameters(), lr=cfg.disc_lr)
     rng = torch.Generator().manual_seed(seed + 1)
     log = {k: [] for k in ("disc_loss", "d_expert", "d_policy", "train_expert_accuracy",
                            "heldout_expert_accuracy", "policy_accuracy")}
 
     def reward_fn(batch: dict) -> np.ndarray:
-        if not accept_termination_bias and batch["terminated"].any():
+        if not cfg.accept_termination_bias and batch["terminated"].any():
             t, i = np.argwhere(batch["terminated"])[0]
             raise _termination_error(f"an episode terminated before the horizon (rollout step {t}, "
                                      f"env copy {i})")
@@ -331,14 +383,14 @@ def train(
         p_act = torch.as_tensor(batch["acts"].reshape(n_steps * n_envs, act_dim))
         # ALGO LOGIC: fit D_omega on policy pairs (label 0) vs expert pairs (label 1).
         losses = []
-        for _ in range(disc_epochs):
+        for _ in range(cfg.disc_epochs):
             perm = torch.randperm(len(p_obs), generator=rng)
-            for s in range(0, len(perm), disc_batch_size):
-                idx = perm[s : s + disc_batch_size]
+            for s in range(0, len(perm), cfg.disc_batch_size):
+                idx = perm[s : s + cfg.disc_batch_size]
                 e_idx = torch.randint(len(e_obs), (len(idx),), generator=rng)
                 loss = discriminator_loss(disc(e_obs[e_idx], e_act[e_idx]), disc(p_obs[idx], p_act[idx]))
-                if grad_penalty > 0:
-                    loss = loss + grad_penalty * gradient_penalty(disc, e_obs[e_idx], e_act[e_idx])
+                if cfg.grad_penalty > 0:
+                    loss = loss + cfg.grad_penalty * gradient_penalty(disc, e_obs[e_idx], e_act[e_idx])
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
@@ -354,10 +406,10 @@ def train(
                 (disc(h_obs, h_act) > 0).float().mean().item() if len(h_obs) else np.nan)
             log["policy_accuracy"].append((logits < 0).float().mean().item())
             # The policy's reward: r(s, a) from the freshly fitted discriminator.
-            r = reward_from_logits(logits, reward_form).numpy().reshape(n_steps, n_envs)
-            return r + task_reward_weight * batch["env_reward"]
+            r = reward_from_logits(logits, cfg.reward_form).numpy().reshape(n_steps, n_envs)
+            return r + cfg.task_reward_weight * batch["env_reward"]
 
-    kwargs = {"total_steps": total_steps, "seed": seed, "verbose": verbose, **(ppo_kwargs or {})}
+    kwargs = {"total_steps": cfg.total_steps, "seed": seed, "verbose": verbose, **(ppo_kwargs or {})}
     policy, history = ppo.train(env, reward_fn=reward_fn, **kwargs)
     history.update(log)
     history["heldout_demos"] = [int(i) for i in heldout_demos]
