@@ -436,3 +436,11 @@ def test_demonstration_paths_read_positions_through_the_layout():
         plots.demonstration_paths(trajs, {"x": slice(0, 2)})
     with pytest.raises(TypeError):
         plots.demonstration_paths(trajs, [slice(0, 2)])
+
+
+def test_the_default_cycle_is_colour_blind_safe_with_a_line_style_each():
+    import matplotlib as mpl
+
+    cycle = mpl.rcParams["axes.prop_cycle"].by_key()
+    assert [c.upper() for c in cycle["color"]] == [c.upper() for c in plots.OKABE_ITO]
+    assert len(set(map(str, cycle["linestyle"]))) == len(cycle["color"])  # each colour its own style

@@ -16,6 +16,7 @@ from contextlib import contextmanager
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
+from cycler import cycler
 from matplotlib.lines import Line2D
 from scipy import stats
 from scipy.ndimage import gaussian_filter
@@ -48,6 +49,14 @@ COLORS = {
 }
 _OTHER_COLORS = ["#E69F00", "#56B4E9", "#F0E442"]  # for methods not named above
 DENSITY_CMAP = "magma_r"  # light = rarely visited, dark = visited often
+
+# The default colour cycle, set once when this module is imported (every notebook imports it), so
+# that "C0", "C1", ... and unstyled lines are Okabe & Ito's colour-blind-safe hues (Okabe & Ito
+# 2008; Wong 2011, Nature Methods 8:441), each paired with its own line style, so that the
+# distinction survives greyscale printing and every kind of colour vision.
+OKABE_ITO = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000", "#F0E442"]
+LINESTYLES = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 2, 2, 2))]
+mpl.rcParams["axes.prop_cycle"] = cycler(color=OKABE_ITO) + cycler(linestyle=LINESTYLES)
 
 _RC = {
     "figure.figsize": (6.0, 4.0),
