@@ -1,96 +1,112 @@
-"""Plausible wrong answers to notebook 03's exercises (format: grading/README.md Part 1)."""
+"""Plausible wrong answers to notebook 03's exercise (format: grading/README.md Part 1).
+
+Each is the complete solution cell as a student might write it; each description starts with its
+class of mistake (the exercise contract, point 6).
+"""
+
+_HEAD = '''def recoverability_u(P, C, T, expert):
+    # u = max_{t, s, a} Q^{pi*}_t(s, a) - Q^{pi*}_t(s, pi*(s)) of the finite-horizon MDP
+    # (P[s, a, s'], C[s, a], T actions) and the expert pi*(s) = expert[s]
+'''
 
 WRONG_ANSWERS = {
     "recoverability_u": {
-        "transition indices read as P[s', a, s]":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
+        "[package-call] builds a TabularMDP and asks ilcourse.theory": _HEAD + '''\
+    from ilcourse import theory
+    from ilcourse.envs.tabular import TabularMDP
+    S, A = C.shape
+    mdp = TabularMDP(P, C, np.eye(S)[0], T)
+    return theory.recoverability(mdp, pi_expert=np.eye(A)[expert])''',
+        "[convention] acts optimally after the deviation (Q*, V* = min_a Q) instead of as the expert":
+            _HEAD + '''\
     V = np.zeros(C.shape[0])
     u = 0.0
-    for t in reversed(range(T)):
-        Q = C + np.einsum("pas,p->sa", P, V)
-        V = Q[states, expert]
+    for _t in range(T):
+        Q = C + P @ V
+        V = Q.min(axis=1)               # the best continuation, not the expert's
         u = max(u, float((Q - V[:, None]).max()))
     return u''',
-        "off by one: T + 1 backups":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
-    u = 0.0
-    for t in reversed(range(T + 1)):
+        "[formula] regret against the stationary argmin_a Q_0(s, a), not the expert's action at each t":
+            _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    Qs = []
+    for _t in range(T):
         Q = C + P @ V
-        V = Q[states, expert]
-        u = max(u, float((Q - V[:, None]).max()))
-    return u''',
-        "Q*: acting optimally after the wrong action, not following the expert":
-            '''def recoverability_u(P, C, T, expert):
-    V = np.zeros(C.shape[0])
-    u = 0.0
-    for t in reversed(range(T)):
+        V = Q[np.arange(S), expert]
+        Qs.insert(0, Q)                 # Qs[t] = Q_t
+    best = Qs[0].argmin(axis=1)         # "the expert's action": the best one from the start
+    return float(max((Q - Q[np.arange(S), best][:, None]).max() for Q in Qs))''',
+        "[missing-term] no maximum over time: only the first step, Q_0 - V_0": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    for _t in range(T):
         Q = C + P @ V
-        V = Q.min(axis=1)
-        u = max(u, float((Q - V[:, None]).max()))
-    return u''',
-        "the expert's own action not the baseline: the gap to the cheapest action":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
-    u = 0.0
-    for t in reversed(range(T)):
-        Q = C + P @ V
-        V = Q[states, expert]
-        u = max(u, float((Q - Q.min(axis=1, keepdims=True)).max()))
-    return u''',
-        "only the first step t = 0":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
-    for t in reversed(range(T)):
-        Q = C + P @ V
-        V = Q[states, expert]
+        V = Q[np.arange(S), expert]
     return float((Q - V[:, None]).max())''',
-        "spread of V_0, not the one-action regret":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
-    for t in reversed(range(T)):
-        V = (C + P @ V)[states, expert]
-    return float(V.max() - V.min())''',
-        "one-step cost difference, no look-ahead":
-            '''def recoverability_u(P, C, T, expert):
-    return float((C - C[np.arange(C.shape[0]), expert][:, None]).max())''',
-        "absolute gap: counts the actions cheaper than the expert's":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
+        "[axis] the next-state expectation sums over the current state instead of the next": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
     u = 0.0
-    for t in reversed(range(T)):
-        Q = C + P @ V
-        V = Q[states, expert]
-        u = max(u, float(np.abs(Q - V[:, None]).max()))
-    return u''',
-        "reduction over the wrong axis: the mean over states of each state's worst gap":
-            '''def recoverability_u(P, C, T, expert):
-    states = np.arange(C.shape[0])
-    V = np.zeros(C.shape[0])
-    u = 0.0
-    for t in reversed(range(T)):
-        Q = C + P @ V
-        V = Q[states, expert]
-        u = max(u, float((Q - V[:, None]).max(axis=1).mean()))
-    return u''',
-        "the expert's action used as the state index too: Q[expert, expert]":
-            '''def recoverability_u(P, C, T, expert):
-    V = np.zeros(C.shape[0])
-    u = 0.0
-    for t in reversed(range(T)):
-        Q = C + P @ V
-        V = Q[expert, expert]
+    for _t in range(T):
+        Q = C + np.einsum("sab,s->ba", P, V)    # should contract b (the next state) with V
+        V = Q[np.arange(S), expert]
         u = max(u, float((Q - V[:, None]).max()))
     return u''',
-        "asks ilcourse for the answer":
-            '''def recoverability_u(P, C, T, expert):
-    mdp = TabularMDP(P, C, np.eye(C.shape[0])[0], T)
-    return theory.recoverability(mdp, pi_expert=np.eye(C.shape[1])[expert])''',
+        "[heterogeneous-batch] subtracts the largest value over all states, not each state's own":
+            _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    u = 0.0
+    for _t in range(T):
+        Q = C + P @ V
+        V = Q[np.arange(S), expert]
+        u = max(u, float(Q.max() - V.max()))
+    return u''',
+        "[off-by-one] one backup too many: T + 1 steps of cost-to-go": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    u = 0.0
+    for _t in range(T + 1):
+        Q = C + P @ V
+        V = Q[np.arange(S), expert]
+        u = max(u, float((Q - V[:, None]).max()))
+    return u''',
+        "[boundary] the loop stops before t = 0 (range(T - 1, 0, -1)): T = 1 gives 0": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    u = 0.0
+    for _t in range(T - 1, 0, -1):
+        Q = C + P @ V
+        V = Q[np.arange(S), expert]
+        u = max(u, float((Q - V[:, None]).max()))
+    return u''',
+        "[sign] the most a deviation can SAVE: V - Q instead of Q - V": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    u = 0.0
+    for _t in range(T):
+        Q = C + P @ V
+        V = Q[np.arange(S), expert]
+        u = max(u, float((V[:, None] - Q).max()))
+    return u''',
+        "[mean-vs-sum] averages V over next states instead of weighting by P": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    u = 0.0
+    for _t in range(T):
+        Q = C + (P * V).mean(axis=-1)
+        V = Q[np.arange(S), expert]
+        u = max(u, float((Q - V[:, None]).max()))
+    return u''',
+        "[shape] returns the largest gap of every step, an array of T values": _HEAD + '''\
+    S = C.shape[0]
+    V = np.zeros(S)
+    gaps = []
+    for _t in range(T):
+        Q = C + P @ V
+        V = Q[np.arange(S), expert]
+        gaps.insert(0, (Q - V[:, None]).max())
+    return np.array(gaps)''',
     },
 }
