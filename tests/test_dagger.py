@@ -223,3 +223,14 @@ def test_warm_start_continues_one_network_with_the_demonstrations_normaliser():
     cold, _ = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, initial_data=demos,
                         bc_kwargs=budget, warm_start=False, eval_episodes=0)
     assert not np.allclose(cold.obs_mean.numpy(), first.obs_mean.numpy())  # cold: fitted on all D
+
+
+def test_mixture_gap_bound_is_exact_and_below_the_union_bound():
+    assert dg.mixture_gap_bound(0.3, 0, 3) == 0.0
+    assert np.isclose(dg.mixture_gap_bound(0.3, 1, 3), 0.6)
+    assert np.isclose(dg.mixture_gap_bound(1.0, 7, 2), 2.0)
+    b = dg.exponential_beta(0.5)
+    assert dg.mixture_gap_bound(b, 100, 8) < np.mean([2 * min(1, 100 * b(n)) for n in range(1, 9)])
+    for bad in [(0.5, -1, 3), (0.5, 3, 0), (1.5, 3, 3)]:
+        with pytest.raises(ValueError):
+            dg.mixture_gap_bound(*bad)

@@ -564,3 +564,53 @@ def test_close_releases_the_physics_and_step_then_asks_for_reset():
         env.step(np.zeros(2))
     obs, _ = env.reset(seed=0)  # usable again after a reset
     assert env.observation_space.contains(obs.astype(env.observation_space.dtype))
+
+
+# ---------------------------------------------------------------- start distributions
+def test_start_behind_keeps_the_layout_and_puts_the_agent_behind_the_box():
+    default, behind = PushBoxEnv(), PushBoxEnv(start="behind")
+    assert default.start == "random"
+    for seed in range(20):
+        a, _ = default.reset(seed=seed)
+        b, _ = behind.reset(seed=seed)
+        # the same box, angle and goal for a seed; only the agent's start differs
+        np.testing.assert_array_equal(a[4:10], b[4:10])
+        box, goal, agent = b[L["box_xy"]], b[L["goal_xy"]], b[L["agent_xy"]]
+        d = (goal - box) / np.linalg.norm(goal - box)
+        rel = agent - box
+        assert np.isclose(rel @ d, -PushBoxEnv.BEHIND_DISTANCE, atol=1e-5)
+        assert abs(rel @ np.array([-d[1], d[0]])) < 1e-5
+        assert np.linalg.norm(rel) > behind.box_size / np.sqrt(2) + behind.agent_radius  # clear of the box
+
+
+def test_explicit_random_start_is_the_default_bit_for_bit():
+    a, b = PushBoxEnv(relative_obs=True), PushBoxEnv(relative_obs=True, start="random")
+    expert = PushBoxExpert(a)
+    for seed in (0, 7):
+        obs_a, _ = run_episode(a, expert, seed)
+        obs_b, _ = run_episode(b, expert, seed)
+        np.testing.assert_array_equal(np.array(obs_a), np.array(obs_b))
+
+
+def test_expert_from_behind_succeeds_and_hardly_repositions():
+    env = PushBoxEnv(horizon=100, start="behind")
+    expert = PushBoxExpert(env)
+    in_cone, successes = [], []
+    for seed in range(30):
+        observations, info = run_episode(env, expert, seed)
+        successes.append(info["is_success"])
+        for obs in observations[:-1]:
+            box = obs[L["box_xy"]]
+            d = (obs[L["goal_xy"]] - box) / np.linalg.norm(obs[L["goal_xy"]] - box)
+            along, lateral = (obs[L["agent_xy"]] - box) @ np.array([d, [-d[1], d[0]]]).T
+            in_cone.append(along < 0 and abs(lateral) < np.tan(np.radians(20)) * -along)
+    assert all(successes)
+    assert np.mean(in_cone) > 0.9  # random starts: about a third of the steps re-position
+
+
+def test_start_errors():
+    with pytest.raises(ValueError, match="start"):
+        PushBoxEnv(start="front")
+    with pytest.raises(ValueError, match="obstacle"):
+        PushBoxEnv(start="behind", obstacle=True)
+    check_env(PushBoxEnv(start="behind"), skip_render_check=True)

@@ -163,3 +163,23 @@ def record_evaluation(history: dict, env, policy, data: Transitions, episodes, s
     history["return"].append(result.mean_return)
     history["shift"].append(dataset_shift(result.trajectories, data.obs, seed=seed))
     return result.success_rate
+
+
+def mixture_gap_bound(beta, horizon: int, n_rounds: int) -> float:
+    """The beta term of Ross et al.'s bound, exactly: (1/N) sum_{n=1}^N 2 P_n(the expert acts at least
+    once in T steps), for a mixture that tosses a coin per step (``MixturePolicy``).
+
+    Coupling: run pi_mix and pi_n on the same randomness, the mixture's coins on top. The two runs
+    coincide until the first step at which the expert acts, so ||d_mix - d_n||_1 <= 2 P_n(it acts at
+    least once). The T coins are independent, each "learner" with probability 1 - beta_n, so
+    P_n = 1 - (1 - beta_n)^T, below the union bound min(1, T beta_n) of their Lemma 4.1.
+
+    Args:
+        beta: a schedule n -> beta_n (``beta_schedule``'s forms) or a number in [0, 1].
+        horizon: T >= 0 steps per episode. n_rounds: N >= 1 rounds averaged over.
+    """
+    horizon = check_int("horizon", horizon, low=0)
+    n_rounds = check_positive_int("n_rounds", n_rounds)
+    beta_fn = beta if callable(beta) else constant_beta(check_probability("beta", beta))
+    betas = np.array([check_probability("beta_n", float(beta_fn(n))) for n in range(1, n_rounds + 1)])
+    return float(np.mean(2.0 * (1.0 - (1.0 - betas) ** horizon)))

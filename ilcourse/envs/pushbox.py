@@ -20,6 +20,12 @@ World (units are arena units, y points UP, the arena is the square [-1, 1] x [-1
 - ``blocked_side='left'`` (or ``'right'``) also adds a wall from the obstacle to the arena
   edge on that side (left = counter-clockwise of the direction obstacle -> goal), so only
   the other side is open. The wall is ``blocked_wall(obstacle_xy, goal_xy, side)``.
+- ``start`` chooses where the agent starts: ``'random'`` (the default) anywhere on the box's
+  side of the arena, clear of the box, so the expert's episodes open by re-positioning behind
+  the box; ``'behind'`` (needs ``obstacle=False``) already behind the box, on the line
+  goal -> box at ``BEHIND_DISTANCE`` from its centre, so the expert (almost) only ever pushes
+  and its demonstrations show (almost) no re-positioning. The
+  layout (box, goal, angle) is the same for a seed under both; only the agent's start differs.
 
 Episode: ``reset(seed=s)`` draws the layout from ``s`` (same seed, same observation, bit for
 bit). The reward is ``r_t = -||box_{t+1} - goal||`` (minus the distance left after the step).
@@ -81,6 +87,7 @@ class PushBoxEnv(gym.Env):
         relative_obs: append the 6 relative features of ``RELATIVE_LAYOUT`` to the observation
             (then ``self.OBS_DIM`` is 19 and ``self.OBS_LAYOUT`` includes them).
         goal_tolerance: success radius (default: the class constant, 0.05).
+        start: ``'random'`` (default) or ``'behind'``: the agent's start (module docstring).
 
     Attributes read by the expert and the 3D replay: the geometry constants below
     (``arena_bounds``, ``agent_radius``, ``box_size``, ``obstacle_radius``, ``wall_radius``,
@@ -115,6 +122,10 @@ class PushBoxEnv(gym.Env):
     obstacle_radius = 0.08
     wall_radius = 0.01  # half-thickness of the blocking wall
     goal_tolerance = 0.05
+    # start='behind': the agent's centre this far behind the box centre, on the line goal -> box
+    # (just beyond the reach of a box corner, box_size / sqrt(2) + agent_radius = 0.139).
+    BEHIND_DISTANCE = 0.16
+    STARTS = ("random", "behind")
     max_speed = 0.5  # arena units per second at |action| = 1
     dt = 0.1  # seconds per env step
     substeps = 5  # physics steps per env step
@@ -136,6 +147,7 @@ class PushBoxEnv(gym.Env):
         render_size: int = 128,
         relative_obs: bool = False,
         goal_tolerance: float | None = None,
+        start: str = "random",
     ):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise TypeError(f"horizon must be an int, got {type(horizon).__name__}")
@@ -145,6 +157,11 @@ class PushBoxEnv(gym.Env):
             raise ValueError(f"blocked_side must be None, 'left' or 'right', got {blocked_side!r}")
         if blocked_side is not None and not obstacle:
             raise ValueError(f"blocked_side={blocked_side!r} needs obstacle=True, got False")
+        if start not in self.STARTS:
+            raise ValueError(f"start must be 'random' or 'behind', got {start!r}")
+        if start == "behind" and obstacle:
+            raise ValueError("start='behind' needs obstacle=False (behind means on the line goal -> box)")
+        self.start = start
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not isinstance(relative_obs, (bool, np.bool_)):
@@ -224,6 +241,10 @@ class PushBoxEnv(gym.Env):
             u = (goal_xy - box_xy) / np.linalg.norm(goal_xy - box_xy)
             across = np.array([-u[1], u[0]])
             obstacle_xy = (box_xy + goal_xy) / 2 + rng.uniform(-0.03, 0.03) * across
+        if self.start == "behind":  # on the line goal -> box, behind the box: no draw needed
+            d = (goal_xy - box_xy) / np.linalg.norm(goal_xy - box_xy)
+            agent_xy = box_xy - self.BEHIND_DISTANCE * d
+            return agent_xy, box_xy, box_angle, goal_xy, obstacle_xy
         # The agent starts on the box's side of the arena, clear of the box.
         while True:
             agent_xy = np.array([rng.uniform(-0.9, -0.2), rng.uniform(-0.9, 0.9)])
