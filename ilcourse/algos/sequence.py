@@ -302,7 +302,7 @@ def dagger(task: RunningSum, *, n_expert: int = 100, n_rounds: int = 3, per_roun
         raise ValueError(f"n_rounds must be an int >= 0, got {n_rounds!r}")
     prompts = task.sample_prompts(n_expert, seed=seed)
     tokens, targets = task.training_pairs(prompts, task.expert_replies(prompts), task.expert_replies(prompts))
-    kwargs = dict(n_steps=steps_per_round, batch_size=batch_size, lr=lr)
+    kwargs: dict = dict(n_steps=steps_per_round, batch_size=batch_size, lr=lr)
     model, h = train(tokens, targets, vocab_size=task.vocab_size, n_actions=task.n_actions, hidden=hidden,
                      seed=seed, **kwargs)
     n_labels = int((targets != UNLABELLED).sum())
