@@ -1,4 +1,6 @@
-"""Plausible wrong answers to notebook 04c's exercises (format: grading/README.md Part 1)."""
+"""Plausible wrong answers to notebook 04c's exercise (format: grading/README.md Part 1).
+
+Each description starts with the class of mistake it stands for."""
 
 _SIG = '''def delayed_gate(risks, threshold, release, delay):
     risks = np.asarray(risks, dtype=float)
@@ -8,7 +10,25 @@ _SIG = '''def delayed_gate(risks, threshold, release, delay):
 
 WRONG_ANSWERS = {
     "delayed_gate": {
-        "a spike filter (risk above threshold for delay consecutive steps) instead of a delay": _SIG + '''\
+        "[package-call] runs the package's SimulatedHuman on the risks":
+            '''def delayed_gate(risks, threshold, release, delay):
+    from ilcourse.algos.hg_dagger import SimulatedHuman
+    # an expert that always says 0 and a learner action equal to the risk: the gate's risk is |r_t|
+    human = SimulatedHuman(lambda obs: np.zeros(1), threshold=threshold, release=release,
+                           release_steps=1, delay=delay)
+    return np.array([human.gate(None, np.array([r])) for r in risks], dtype=bool)''',
+        "[boundary] takes over at a risk equal to the threshold (>= instead of >)": _SIG + '''\
+    for t in range(len(risks)):
+        if t >= delay:
+            perceived = risks[t - delay]
+            if not in_control and perceived >= threshold:
+                in_control = True
+            elif in_control and perceived <= release:
+                in_control = False
+        human[t] = in_control
+    return human''',
+        "[formula] a spike filter (risk above threshold for delay consecutive steps) instead of a delay":
+            _SIG + '''\
     above = 0
     for t in range(len(risks)):
         above = above + 1 if risks[t] > threshold else 0
@@ -18,7 +38,7 @@ WRONG_ANSWERS = {
             in_control = False
         human[t] = in_control
     return human''',
-        "looks ahead instead of back (risk of step t + delay)": _SIG + '''\
+        "[sign] looks ahead instead of back (risk of step t + delay)": _SIG + '''\
     for t in range(len(risks)):
         if t + delay < len(risks):
             perceived = risks[t + delay]
@@ -28,7 +48,7 @@ WRONG_ANSWERS = {
                 in_control = False
         human[t] = in_control
     return human''',
-        "off by one (reacts delay - 1 steps late)": _SIG + '''\
+        "[off-by-one] reacts delay - 1 steps late": _SIG + '''\
     for t in range(len(risks)):
         if t >= delay - 1:
             perceived = risks[max(t - delay + 1, 0)]
@@ -38,11 +58,40 @@ WRONG_ANSWERS = {
                 in_control = False
         human[t] = in_control
     return human''',
-        "no hysteresis (hands back as soon as the risk is below the threshold)": _SIG + '''\
+        "[missing-term] no hysteresis (hands back as soon as the risk is below the threshold)": _SIG + '''\
     for t in range(len(risks)):
         if t >= delay:
             in_control = risks[t - delay] > threshold
         human[t] = in_control
     return human''',
+        "[convention] before the delay has passed, it already reacts to the first risk": _SIG + '''\
+    for t in range(len(risks)):
+        perceived = risks[max(t - delay, 0)]
+        if not in_control and perceived > threshold:
+            in_control = True
+        elif in_control and perceived <= release:
+            in_control = False
+        human[t] = in_control
+    return human''',
+        "[shape] returns only the steps after the delay (the first delay steps are left out)": _SIG + '''\
+    out = []
+    for t in range(delay, len(risks)):
+        perceived = risks[t - delay]
+        if not in_control and perceived > threshold:
+            in_control = True
+        elif in_control and perceived <= release:
+            in_control = False
+        out.append(in_control)
+    return np.array(out, dtype=bool)''',
+        "[dtype] returns 0/1 integers: as a mask they index steps 0 and 1 instead of selecting": _SIG + '''\
+    for t in range(len(risks)):
+        if t >= delay:
+            perceived = risks[t - delay]
+            if not in_control and perceived > threshold:
+                in_control = True
+            elif in_control and perceived <= release:
+                in_control = False
+        human[t] = in_control
+    return human.astype(int)''',
     },
 }
