@@ -156,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--no-replay", action="store_true", help="skip the 3D replay")
         sub.set_defaults(demo_parser=sub)
     parser.set_defaults(demo_parser=demo_parser)
+    from ilcourse.viz.teleop_server import add_teleop_parser  # `ilcourse teleop steer`: drive it yourself
+
+    add_teleop_parser(commands)
     return parser
 
 
@@ -169,9 +172,13 @@ def main(argv=None) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "teleop":
+        from ilcourse.viz.teleop_server import run_teleop
+
+        return run_teleop(args)
     if args.command != "demo":
         parser.print_usage(sys.stderr)
-        parser.exit(2, "ilcourse: error: choose a command: demo\n")
+        parser.exit(2, "ilcourse: error: choose a command: demo or teleop\n")
     if args.list:
         print(list_demos())
         return 0
