@@ -40,6 +40,11 @@ where wall clock was 10-40x the CPU time; the others on the idle machine):
         0.061-0.086 of SB3's seconds (the target: <= 1/5); held-out return -2.98 [-3.21, -2.80],
         normalised 0.953 [0.943, 0.961], success 0.756 [0.702, 0.814] (two-level bootstrap, 5 seeds x
         100 episodes). Curves (deterministic return on 20 episodes every 25k steps) printed per run.
+    reacher again (2026-12-23, `reacher --ours-only`, after observation clipping and PPOConfig; machine
+      shared with ~9 other jobs, so 43-48 CPU s a run instead of ~18): held-out return -3.05
+      [-3.44, -2.66], normalised 0.950 [0.933, 0.967], success 0.688 [0.525, 0.815], now with the
+      crossed-design intervals (ilcourse.evaluation.mean_ci; the same 100 episodes for every seed).
+      Final returns per seed -3.3, -3.8, -3.0, -2.8, -4.0 (20-episode curve at 299k).
 """
 
 from __future__ import annotations
@@ -55,7 +60,7 @@ import ilcourse  # noqa: F401  (registers the ids)
 from ilcourse.algos import gail, ppo
 from ilcourse.data import rollout
 from ilcourse.envs.steer import SteerEnv, SteerExpert
-from ilcourse.evaluation import bootstrap_ci, evaluate
+from ilcourse.evaluation import evaluate, mean_ci
 
 torch.set_num_threads(1)
 EVAL_EPISODES = range(20)
@@ -210,8 +215,9 @@ def ours_run(total_steps: int, gamma: float, every: int, seed: int):
     return curve, curve.training_cpu(), policy
 
 
-def section_reacher(total_steps: int, seeds: int):
-    """SB3 and ours on the Reacher, at SB3's default discount 0.99 and at 0.9, side by side."""
+def section_reacher(total_steps: int, seeds: int, ours_only: bool = False):
+    """SB3 and ours on the Reacher, at SB3's default discount 0.99 and at 0.9, side by side
+    (``ours_only``: ours at 0.9 alone, its ``seeds`` runs; no SB3 needed)."""
     from ilcourse.envs.reacher import ReacherEnv, ReacherExpert
 
     env = ReacherEnv()
@@ -233,16 +239,19 @@ def section_reacher(total_steps: int, seeds: int):
           f"{ret_random:.2f}, zero torque {ret_zero:.2f}")
     every = 25_000
     runs = {}
-    for gamma in (0.99, 0.9):
-        runs["SB3", gamma] = [sb3_run(total_steps, gamma, every)]
+    for gamma in ((0.9,) if ours_only else (0.99, 0.9)):
+        if not ours_only:
+            runs["SB3", gamma] = [sb3_run(total_steps, gamma, every)]
         runs["ours", gamma] = [ours_run(total_steps, gamma, every, seed)
                                for seed in range(seeds if gamma == 0.9 else 1)]
-        for who in ("SB3", "ours"):
+        for who in ("ours",) if ours_only else ("SB3", "ours"):
             for i, (curve, cpu, _) in enumerate(runs[who, gamma]):
                 label = f"{who}, gamma {gamma}" + (f", seed {i}" if len(runs[who, gamma]) > 1 else "")
                 print(f"  {label:22s} {total_steps / cpu:6.0f} env steps per CPU s, {cpu:5.0f} CPU s; "
                       + "return at " + " ".join(f"{n // 1000}k:{r:.1f}" for n, _, r in curve.points),
                       flush=True)
+        if ours_only:
+            continue
         target = runs["SB3", gamma][0][0].points[-1][2]
         sb3_cpu = runs["SB3", gamma][0][1]
         for i, (curve, _, _) in enumerate(runs["ours", gamma]):
@@ -250,15 +259,15 @@ def section_reacher(total_steps: int, seeds: int):
             print(f"  gamma {gamma}: ours (seed {i}) reaches SB3's final {target:.2f} "
                   + (f"after {hit[0]:.1f} CPU s ({hit[1]} steps) = {hit[0] / sb3_cpu:.3f} of SB3's "
                      f"{sb3_cpu:.0f} s" if hit else "never"), flush=True)
-    print(f"  final policies on {len(FINAL_EPISODES)} other episodes (95% bootstrap intervals; over seeds "
-          f"and episodes for ours; normalised return: random torques = 0, expert = 1):")
+    print(f"  final policies on {len(FINAL_EPISODES)} other episodes (95% intervals for seeds x the same "
+          f"episodes, ilcourse.evaluation.mean_ci; normalised return: random torques = 0, expert = 1):")
     for (who, gamma), group in runs.items():
         results = [evaluate(make_reacher, policy, FINAL_EPISODES) for _, _, policy in group]
         returns = np.stack([r.returns for r in results])
         success = np.stack([r.success.astype(float) for r in results])
-        normalised = bootstrap_ci((returns - ret_random) / (ret_expert - ret_random))
+        normalised = mean_ci((returns - ret_random) / (ret_expert - ret_random))
         print(f"    {who:4s} gamma {gamma:<4} ({len(group)} seed{'s' * (len(group) > 1)}): return "
-              f"{bootstrap_ci(returns)}, normalised {normalised}, success {bootstrap_ci(success)}",
+              f"{mean_ci(returns)}, normalised {normalised}, success {mean_ci(success)}",
               flush=True)
 
 
@@ -267,10 +276,11 @@ if __name__ == "__main__":
     parser.add_argument("section", nargs="?", default="all", choices=["all", "vector", "steer", "reacher"])
     parser.add_argument("--reacher-steps", type=int, default=300_000)
     parser.add_argument("--reacher-seeds", type=int, default=5)
+    parser.add_argument("--ours-only", action="store_true", help="reacher: ours at gamma 0.9 only (no SB3)")
     args = parser.parse_args()
     if args.section in ("all", "vector"):
         section_vector()
     if args.section in ("all", "steer"):
         section_steer()
     if args.section in ("all", "reacher"):
-        section_reacher(args.reacher_steps, args.reacher_seeds)
+        section_reacher(args.reacher_steps, args.reacher_seeds, args.ours_only)
