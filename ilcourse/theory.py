@@ -87,7 +87,7 @@ def visited_states(mdp, pi, horizon: int | None = None) -> np.ndarray:
     return np.flatnonzero(state_distributions(mdp, pi, horizon).sum(axis=0) > 0)
 
 
-def evaluate(mdp, pi, horizon: int | None = None, cost=None) -> float:
+def expected_cost(mdp, pi, horizon: int | None = None, cost=None) -> float:
     """J(pi) = sum_{t=0}^{T-1} E_{s ~ d_pi^t, a ~ pi_t(.|s)}[C(s, a)], the expected total cost.
 
     ``cost`` (S,) or (S, A) replaces ``mdp.cost`` (e.g. to score a policy under another cost).
@@ -104,7 +104,7 @@ def expected_return(mdp, pi, horizon: int | None = None, reward=None) -> float:
     """sum_t E[r(s_t, a_t)] with ``reward`` (S,) or (S, A), default r = -C (so it is -J(pi))."""
     mdp = _check_mdp(mdp)
     r = -mdp.cost if reward is None else _per_state_action(mdp, reward, "reward")
-    return -evaluate(mdp, pi, horizon, cost=-r)
+    return -expected_cost(mdp, pi, horizon, cost=-r)
 
 
 def feature_expectations(mdp, pi, horizon: int | None = None) -> np.ndarray:
@@ -487,7 +487,7 @@ def tabular_dagger(mdp, pi_expert, epsilon: float, n_rounds: int = 5, beta="pure
         pi = imitate_with_error(mdp, expert_table, epsilon, known, default)  # retrain on D
         history["round"].append(n)
         history["beta"].append(beta_n)
-        history["J"].append(evaluate(mdp, pi, horizon))
+        history["J"].append(expected_cost(mdp, pi, horizon))
         history["known_states"].append(int(known.sum()))
         history["epsilon_learner"].append(per_step_error(mdp, pi, expert_table, horizon, under="learner"))
     return pi, history

@@ -195,7 +195,7 @@ CASES = [
     # envs and exact theory
     ("gridworld: slip 2", lambda p: gridworld(slip=2.0), ValueError, ["slip", "[0, 1]", "got 2.0"]),
     ("cliff_chain: horizon 0", lambda p: cliff_chain(0), ValueError, ["horizon", ">= 1", "got 0"]),
-    ("theory.evaluate: policy of the wrong shape", lambda p: theory.evaluate(mdp, np.ones((2, 2))),
+    ("theory.expected_cost: policy of the wrong shape", lambda p: theory.expected_cost(mdp, np.ones((2, 2))),
      ValueError, ["pi", "shape", "got shape (2, 2)"]),
     ("PushBox.set_state: NaN time step",
      lambda p: (lambda env, s: env.set_state(s))(*_pushbox_state(t=np.nan)), ValueError,

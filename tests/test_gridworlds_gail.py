@@ -27,7 +27,7 @@ def test_both_corridors_are_equally_good_and_the_expert_goes_left():
     mirrored = left_biased_expert(grid, preference=(1, 2, 0, 3))  # right first
     assert ACTIONS[mirrored.actions[cell(START)]] == "right"
     # same return either way: the bias costs nothing in the open grid
-    assert abs(theory.evaluate(grid, expert) - theory.evaluate(grid, mirrored)) < 1e-12
+    assert abs(theory.expected_cost(grid, expert) - theory.expected_cost(grid, mirrored)) < 1e-12
     assert success(grid, expert) == 1.0 and grid.success[cell(GOAL)]
 
 

@@ -73,7 +73,7 @@ def test_step_returns_minus_cost_truncates_at_horizon_and_reports_success():
 def test_sampled_returns_match_exact_cost():
     mdp = self_correcting_chain(horizon=30, n_actions=3)
     pi = imitate_with_error(mdp, optimal_expert(mdp), 0.1, [0])
-    J = th.evaluate(mdp, pi)
+    J = th.expected_cost(mdp, pi)
     rng, costs = np.random.default_rng(0), []
     for episode in range(400):
         s, _ = mdp.reset(seed=episode)
@@ -136,7 +136,7 @@ def test_cliff_chain_model():
     np.testing.assert_array_equal(mdp.P[1], [[0, 1]] * 3)  # fallen is forever
     np.testing.assert_array_equal(mdp.cost, [[0, 0, 0], [1, 1, 1]])
     expert = optimal_expert(mdp)
-    assert expert(0) == FORWARD and th.evaluate(mdp, expert) == 0.0
+    assert expert(0) == FORWARD and th.expected_cost(mdp, expert) == 0.0
     pi_star, _ = th.optimal_policy(mdp)
     assert np.all(pi_star == pi_star[0])  # stationary: the expert is exactly optimal
 
@@ -200,7 +200,7 @@ def test_gridworld_expert_goes_round_the_hazard_and_reroutes_when_walls_change()
     assert th.state_distributions(closed, optimal_expert(closed))[:, 12].sum() > 0.9
     # Walls are never visited, and the stationary expert is optimal to 1e-6.
     assert np.all(d[:, [10, 11, 13]] == 0)
-    assert th.evaluate(mdp, optimal_expert(mdp)) == pytest.approx(
+    assert th.expected_cost(mdp, optimal_expert(mdp)) == pytest.approx(
         mdp.mu0 @ th.optimal_q(mdp)[1][0], abs=1e-6)
 
 

@@ -62,7 +62,7 @@ def test_distributions_cost_and_features_match_enumeration(seed, time_dependent)
     np.testing.assert_allclose(th.state_distributions(mdp, pi, T), d_brute, atol=1e-12)
     np.testing.assert_allclose(th.average_visitation(mdp, pi, T), d_brute.mean(0), atol=1e-12)
     J_brute = np.sum(p * mdp.cost[states, actions].sum(1))
-    assert th.evaluate(mdp, pi, T) == pytest.approx(J_brute, abs=1e-12)
+    assert th.expected_cost(mdp, pi, T) == pytest.approx(J_brute, abs=1e-12)
     reward = np.array([1.0, -2.0, 0.5])
     assert th.expected_return(mdp, pi, T, reward=reward) == pytest.approx(
         np.sum(p * reward[states].sum(1)), abs=1e-12)
@@ -99,7 +99,7 @@ def test_optimal_policy_beats_every_deterministic_policy():
             mdp.P[states[:, :-1], actions[:, :-1], states[:, 1:]], axis=1)
         best = min(best, np.sum(p * costs))
     assert mdp.mu0 @ V[0] == pytest.approx(best, abs=1e-12)
-    assert th.evaluate(mdp, pi_star, T) == pytest.approx(best, abs=1e-12)
+    assert th.expected_cost(mdp, pi_star, T) == pytest.approx(best, abs=1e-12)
     np.testing.assert_array_equal(V[T], 0.0)
     assert pi_star.shape == (T, S, A) and set(np.unique(pi_star)) == {0.0, 1.0}
 
@@ -176,7 +176,7 @@ def test_bounds_hold_on_random_mdps():
         pi_star, _ = th.optimal_policy(mdp)
         pi = random_policy(seed, time_dependent=bool(seed % 2), S=4, A=3, horizon=8)
         pi = 0.8 * pi_star + 0.2 * pi  # a learner that is right most of the time
-        gap = th.evaluate(mdp, pi) - th.evaluate(mdp, pi_star)
+        gap = th.expected_cost(mdp, pi) - th.expected_cost(mdp, pi_star)
         eps_e = th.per_step_error(mdp, pi, pi_star)
         eps_l = th.per_step_error(mdp, pi, pi_star, under="learner")
         assert 0 <= gap <= th.bc_bound(8, eps_e) + 1e-12
@@ -231,11 +231,11 @@ def test_recoverability_uses_the_given_experts_q_not_q_star():
     Q, V = th.policy_q(mdp, always_stay)
     np.testing.assert_allclose(Q[:, 0], [[1.5, 2.0], [1.0, 1.0], [0.5, 0.0]], atol=1e-12)
     np.testing.assert_allclose(V[:, 0], [1.5, 1.0, 0.5, 0.0], atol=1e-12)
-    assert mdp.mu0 @ V[0] == pytest.approx(th.evaluate(mdp, always_stay), abs=1e-12)
+    assert mdp.mu0 @ V[0] == pytest.approx(th.expected_cost(mdp, always_stay), abs=1e-12)
     # ... and the bound with the expert's own u holds against that expert, for any learner
     for seed in range(10):
         pi = 0.7 * always_stay + 0.3 * random_policy(seed, time_dependent=True, S=2, A=2, horizon=3)
-        gap = th.evaluate(mdp, pi) - th.evaluate(mdp, always_stay)
+        gap = th.expected_cost(mdp, pi) - th.expected_cost(mdp, always_stay)
         eps_own = th.per_step_error(mdp, pi, always_stay, under="learner")
         assert gap <= th.dagger_bound(3, eps_own, th.recoverability(mdp, pi_expert=always_stay)) + 1e-12
 
@@ -249,7 +249,7 @@ def test_policy_q_of_an_optimal_policy_is_q_star():
         np.testing.assert_allclose(Q_pi, Q_star, atol=1e-12)
         np.testing.assert_allclose(V_pi, V_star, atol=1e-12)
         pi = random_policy(seed, time_dependent=True, S=4, A=3, horizon=6)
-        assert mdp.mu0 @ th.policy_q(mdp, pi)[1][0] == pytest.approx(th.evaluate(mdp, pi), abs=1e-12)
+        assert mdp.mu0 @ th.policy_q(mdp, pi)[1][0] == pytest.approx(th.expected_cost(mdp, pi), abs=1e-12)
 
 
 EPSILON = 1e-3
@@ -259,7 +259,7 @@ HORIZONS = np.arange(10, 201, 10)
 def curve(mdp, known_states):
     pi_expert = optimal_expert(mdp)
     pi = imitate_with_error(mdp, pi_expert, EPSILON, known_states)
-    return np.array([th.evaluate(mdp, pi, int(T)) for T in HORIZONS])
+    return np.array([th.expected_cost(mdp, pi, int(T)) for T in HORIZONS])
 
 
 def test_cliff_chain_is_quadratic_and_self_correcting_chain_is_linear():
@@ -304,16 +304,16 @@ def test_input_errors():
     mdp = random_mdp(0)
     good = np.full((S, A), 0.5)
     with pytest.raises(TypeError, match="mdp must be a TabularMDP, got str"):
-        th.evaluate("cliff", good)
+        th.expected_cost("cliff", good)
     with pytest.raises(ValueError, match=r"pi must have shape \(S, A\) = \(3, 2\) or "
                        r"\(T, S, A\) = \(3, 3, 2\), got shape \(2, 2\)"):
-        th.evaluate(mdp, np.full((2, 2), 0.5))
+        th.expected_cost(mdp, np.full((2, 2), 0.5))
     with pytest.raises(ValueError, match="pi must hold probabilities"):
         th.state_distributions(mdp, np.full((S, A), 0.4))
     with pytest.raises(TypeError, match=r"horizon must be an int >= 1, got float \(2.0\)"):
-        th.evaluate(mdp, good, 2.0)
+        th.expected_cost(mdp, good, 2.0)
     with pytest.raises(ValueError, match="horizon must be an int >= 1, got 0"):
-        th.evaluate(mdp, good, 0)
+        th.expected_cost(mdp, good, 0)
     with pytest.raises(ValueError, match="pi_expert must be deterministic"):
         th.per_step_error(mdp, good, good)
     with pytest.raises(ValueError, match=r"pi_expert must have shape"):
@@ -321,7 +321,7 @@ def test_input_errors():
     with pytest.raises(ValueError, match="under must be 'expert' or 'learner', got 'both'"):
         th.per_step_error(mdp, good, np.eye(A)[[0, 0, 0]], under="both")
     with pytest.raises(ValueError, match=r"cost must be finite with shape \(S,\) = \(3,\)"):
-        th.evaluate(mdp, good, cost=np.zeros(4))
+        th.expected_cost(mdp, good, cost=np.zeros(4))
     with pytest.raises(ValueError, match=r"reward must be finite with shape"):
         th.soft_optimal_policy(mdp, np.zeros((S, A + 1)))
 
@@ -330,4 +330,4 @@ def test_objects_with_a_probs_table_are_policies():
     from ilcourse.policies import TabularPolicy
 
     mdp, pi = random_mdp(8), random_policy(9, time_dependent=False)
-    assert th.evaluate(mdp, TabularPolicy(pi)) == th.evaluate(mdp, pi)
+    assert th.expected_cost(mdp, TabularPolicy(pi)) == th.expected_cost(mdp, pi)

@@ -74,7 +74,7 @@ def test_decomposition_on_the_cliff_chain_exact_values():
 def test_decomposition_inequalities_on_random_mdps(seed):
     mdp, pi, expert = random_case(seed)
     terms = th.bc_gap_decomposition(mdp, pi, expert)
-    J_gap = th.evaluate(mdp, pi) - th.evaluate(mdp, expert)
+    J_gap = th.expected_cost(mdp, pi) - th.expected_cost(mdp, expert)
     assert terms["gap"] == pytest.approx(J_gap)
     assert terms["shift"] + terms["on_expert"] == pytest.approx(terms["gap"])
     tol = 1e-12
