@@ -6,7 +6,9 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 LOCK := requirements/lock.txt
+STUDENT_LOCK := requirements/student.lock
 STAMP := $(VENV)/.ilcourse-installed
+STUDENT_STAMP := $(VENV)/.ilcourse-student-installed
 JUPYTER_ARGS ?=
 PYTEST_ARGS ?=
 # Two workers fit a 2-core laptop; --dist loadfile keeps each notebook's cells on one worker.
@@ -22,12 +24,20 @@ $(STAMP): $(LOCK) pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check -r $(LOCK)
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
-	@touch $(STAMP)
+	@touch $(STAMP) $(STUDENT_STAMP)
+
+# What `make lab` needs: the student lock only (a subset of the full lock, with the same pins, so
+# after `make setup` this installs nothing).
+$(STUDENT_STAMP): $(STUDENT_LOCK) pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r $(STUDENT_LOCK)
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps -e .
+	@touch $(STUDENT_STAMP)
 
 # 127.0.0.1 only: the course's kernels run code, so the server must not be reachable from the
 # network. The login token is kept (the default). Jupyter refuses to run as root unless told to.
 ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
-lab: setup
+lab: $(STUDENT_STAMP)
 	$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(ROOT_FLAG) $(JUPYTER_ARGS)
 
 # ruff, then the import-linter contracts of pyproject.toml (the one-way layers; algorithms import only what they extend).
@@ -61,17 +71,23 @@ bench: setup
 	MPLBACKEND=Agg $(PY) benchmarks/bench_reacher.py
 	MPLBACKEND=Agg $(PY) benchmarks/bench_pushbox.py
 
-# Regenerate the pinned lock from pyproject's ranges in a throw-away venv.
-# torch is pinned by hand to 2.13.0 (pip freeze prints 2.13.0+cpu, which only a CPU index has).
+# Regenerate the pinned locks from pyproject's ranges in throw-away venvs: the full lock (tests,
+# site, grading), then the student lock (notebooks, grading, datasets extras) constrained by it,
+# so every student pin equals the full lock's. torch is pinned by hand to 2.13.0 (pip freeze
+# prints 2.13.0+cpu, which only a CPU index has).
+FREEZE = pip freeze --exclude-editable | grep -v '^ilcourse' | sed -E 's/^torch==.*/torch==2.13.0/'
 lock:
-	rm -rf artifacts/lock-venv
+	rm -rf artifacts/lock-venv artifacts/student-lock-venv
 	$(PYTHON) -m venv artifacts/lock-venv
 	artifacts/lock-venv/bin/pip install --quiet torch==2.13.0
 	artifacts/lock-venv/bin/pip install --quiet -e '.[notebooks,dev,grading,datasets,book]'
-	artifacts/lock-venv/bin/pip freeze --exclude-editable | grep -v '^ilcourse' \
-	  | sed -E 's/^torch==.*/torch==2.13.0/' > $(LOCK)
-	rm -rf artifacts/lock-venv
-	@echo "wrote $(LOCK)"
+	artifacts/lock-venv/bin/$(FREEZE) > $(LOCK)
+	$(PYTHON) -m venv artifacts/student-lock-venv
+	artifacts/student-lock-venv/bin/pip install --quiet -c $(LOCK) torch==2.13.0 -e '.[notebooks,grading,datasets]'
+	{ sed -n '/^#/p' $(STUDENT_LOCK); artifacts/student-lock-venv/bin/$(FREEZE); } > $(STUDENT_LOCK).new
+	mv $(STUDENT_LOCK).new $(STUDENT_LOCK)
+	rm -rf artifacts/lock-venv artifacts/student-lock-venv
+	@echo "wrote $(LOCK) and $(STUDENT_LOCK)"
 
 # Graded labs (grading/README.md): the student release of every notebook with exercises,
 # and grading a folder of submitted notebooks into artifacts/grades/scores.csv.
@@ -81,6 +97,16 @@ MEMORY_MB ?= 4096
 
 student: setup
 	MPLBACKEND=Agg $(PY) grading/release.py --notebooks notebooks --out artifacts --workers $(WORKERS)
+
+# The course tree students get (grading/README.md "The student course tree"): the student
+# notebooks, the package, the lock, a student README and Makefile. DEST must be new or empty
+# (or a tree this target wrote).
+DEST ?=
+.PHONY: student-repo
+student-repo: setup
+	@test -n "$(DEST)" || { echo "usage: make student-repo DEST=folder"; exit 2; }
+	MPLBACKEND=Agg $(PY) grading/release.py --notebooks notebooks --out artifacts --workers $(WORKERS) \
+	  --student-repo "$(DEST)"
 
 grade: setup
 	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=folder [TIMEOUT=600]"; exit 2; }

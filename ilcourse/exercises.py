@@ -215,7 +215,8 @@ def close(given, expected, *, rtol: float = 1e-4, atol: float = 1e-6) -> Compari
     with np.errstate(invalid="ignore", over="ignore"):
         difference = np.abs(given - expected)
         same_infinity = np.isinf(given) & np.isinf(expected) & (given == expected)
-        bad = ~(same_infinity | (difference <= tolerance))
+        finite = np.isfinite(given) & np.isfinite(expected)
+        bad = ~(same_infinity | (finite & (difference <= tolerance)))
     if not bad.any():
         return Comparison(True, f"got {_show(given)} as expected")
     if given.ndim == 0:

@@ -47,6 +47,10 @@ RIGHT = {
     "squared_error": "return float(((np.asarray(target) - np.asarray(pred)) ** 2).sum(axis=1).mean())",
 }
 SUM_NOT_MEAN = "return float(((np.asarray(target) - np.asarray(pred)) ** 2).sum())"
+# only calls the package: the grader's guard (release.py) makes it fail every test, hidden ones too
+PACKAGE_CALL = ("from ilcourse.stats import action_errors\n    index = np.arange(len(pred))\n"
+                "    return float(action_errors(lambda s: np.asarray(pred)[s], "
+                "lambda s: np.asarray(target)[s], index).mean())")
 HOSTILE_CELLS = {
     # a fork loop (bounded): six children leave the process group and outlive the kernel
     "fork_loop": "import os, time\nfor _ in range(6):\n    if os.fork() == 0:\n        os.setsid()\n"
@@ -76,7 +80,8 @@ def _answered(student, answers=RIGHT, extra_cell=None):
 def release(tmp_path_factory):
     out = tmp_path_factory.mktemp("release")
     run = subprocess.run([sys.executable, str(ROOT / "grading" / "release.py"), "--notebooks",
-                          str(FIXTURES), "--out", str(out)], capture_output=True, text=True)
+                          str(FIXTURES), "--out", str(out), "--right-answers",
+                          str(FIXTURES / "right_answers")], capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
     return out
 
@@ -91,6 +96,7 @@ def graded(release, tmp_path_factory):
         "unanswered": student,
         # a wrong answer to one exercise and a crash in a cell that is no exercise
         "wrong_and_crash": _answered(student, RIGHT | {"squared_error": SUM_NOT_MEAN}, "1 / 0"),
+        "package_call": _answered(student, RIGHT | {"squared_error": PACKAGE_CALL}),
         # the memory bomb is the answer to one exercise: a MemoryError fails its tests only
         "memory_bomb": _answered(student, RIGHT | {"discounted_return": "blocks = []\n    while True:"
                                                    "\n        blocks.append(np.ones(2**24))"}),
@@ -191,7 +197,7 @@ def test_release_contains_no_solution_and_no_hidden_test(release):
                           for s in _statements(c.source)} | {
         line[4:] for case in visible_cases for line in case.splitlines() if line.startswith(">>> ")}
     hidden = [c for c in master.cells if c.cell_type == "code" and c.source.startswith("# HIDDEN")]
-    assert len(hidden) == 3
+    assert len(hidden) == 6
     shown_statements = {s for c in master.cells if c.cell_type == "code" and c not in hidden
                         for s in _statements(c.source)}
     assert "# HIDDEN" not in sources and "BEGIN SOLUTION" not in sources
@@ -226,8 +232,13 @@ def test_harness_doctests_are_the_autograders(release):
                        if isinstance(node, ast.Assign) and node.targets[0].id == "test"]
             cases = [(case["code"].strip(), case["hidden"]) for suite in test["suites"]
                      for case in suite["cases"]]
+            functions = release_py.answer_functions_of(FIXTURE.stem, FIXTURES / "right_answers")
+            # every test but the first (the package-call test) runs under the guard
+            tests = [test if index == 0 else release_py.guarded_test(test, functions[question["name"]])
+                     for index, test in enumerate(question["tests"])]
             assert cases == [(harness_py.doctest_body(t).strip(), harness_py.is_hidden(t))
-                             for t in question["tests"]]
+                             for t in tests]
+            assert all("_forbid_package('ilcourse." in code for code, _ in cases[1:])
 
 
 # --- grading -------------------------------------------------------------------------------------
@@ -247,10 +258,19 @@ def test_a_wrong_answer_loses_its_points_and_a_crash_elsewhere_none(graded):
     assert _scores(row) == {"discounted_return": 2, "squared_error": 0}
 
 
+def test_an_answer_that_calls_the_package_scores_zero_on_its_exercise(graded):
+    row = graded["rows"]["package_call"]
+    assert row["status"] == "ok"
+    assert _scores(row) == {"discounted_return": 2, "squared_error": 0}
+    assert "write it yourself: this answer calls ilcourse's own stats.action_errors" in _feedback(
+        graded, "package_call")
+
+
 def test_feedback_shows_visible_tests_but_not_hidden_ones(graded):
     text = _feedback(graded, "wrong_and_crash")
     assert re.search(r"squared_error: 0 / 2", text)
-    assert "expected 5.5, got 11.0" in text  # the visible test's message: sum instead of mean
+    # the visible test's message: what was expected, what was given, the idea (sum, not mean)
+    assert "got 11 where 5.5 was expected" in text and "weighs the 2 samples equally" in text
     assert "default_rng(2)" not in text  # the hidden test's code
     full = json.loads((graded["out"] / "feedback" / "wrong_and_crash" / f"{FIXTURE.stem}.json")
                       .read_text())
