@@ -74,13 +74,16 @@ def landing_page(readme: str, notebooks: list[str]) -> str:
                       for line in table.splitlines())
     return (f"{head}\n\n{table}\n\n"
             "Where each of the lecture's five conceptual questions is answered: "
-            "[the question index](questions.md).\n")
+            "[the question index](questions.md). For instructors: "
+            "[a plan for each lab](instructors/index.md).\n")
 
 
 def stage(src: Path, notebook_dirs: list[Path]) -> list[str]:
     src.mkdir(parents=True, exist_ok=True)
     for name in ("_toc.yml", "questions.md"):
         _copy_if_changed(BOOK / name, src / name)
+    for page in (BOOK / "instructors").glob("*.md"):  # the instructor's plans, one page per lab
+        _copy_if_changed(page, src / "instructors" / page.name)
     notebooks = sorted(p for d in notebook_dirs for p in d.glob("*.ipynb"))
     stems = [p.stem for p in notebooks]
     for old in (src / "notebooks").glob("*.ipynb"):  # a notebook removed from the course
