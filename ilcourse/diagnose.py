@@ -23,10 +23,15 @@ call for three different corrections, and each leaves its own trace in data we c
 and held-out expert episodes (``reference_run``), and ``name_cause`` names the first cause whose
 number passes its threshold, in the order above: each later test is only meaningful once the
 earlier causes are ruled out (rollouts from uncovered starts, or on a changed robot, also end up
-stranded). The thresholds (``Thresholds``) are fixed BEFORE any deployment is seen, as a
-function of the reference runs alone (``thresholds_from_reference``: a high quantile of each
-statistic's sampling distribution on the unchanged system); choosing them after looking at the
-induced cases would make the diagnosis circular.
+stranded).
+
+Notebook 07a runs the diagnostic BLIND (the second half of this module): the four statistics of
+``PROTOCOL_TESTS`` (the three above, with initial states compared with initial states, plus a
+fourth that answers "not one of these": the policy's error on the held-out expert states, which
+catches a policy that never learnt the demonstrations and would otherwise strand like one without
+recovery data) and their thresholds live in a file, ``protocols/q4_diagnostic.json``, written from
+reference systems on seeds the notebook's cases never use (``benchmarks/bench_diagnose.py``);
+``load_protocol`` reads it and returns its sha256, ``name_by_protocol`` applies it.
 """
 
 from __future__ import annotations
@@ -314,3 +319,144 @@ def failure_by_distance(state_distance, state_failed, n_bins: int = 10):
     rates = np.array([state_failed[bin_of == b].mean() for b in range(n_bins)])
     centres = np.array([np.median(state_distance[bin_of == b]) for b in range(n_bins)])
     return centres, rates
+
+
+# --------------------------------------------------------------------------------------
+# The blind protocol (notebook 07a, section 5): statistics and thresholds fixed in a file
+# --------------------------------------------------------------------------------------
+#
+# The procedure above cannot say "none of these three": a policy trained on too little data
+# strands like one without recovery data. The protocol below adds a test that answers "not one
+# of these" (the policy has not learnt the demonstrations where they were demonstrated), and
+# lives in a file (``PROTOCOL_PATH``) written from reference runs
+# (``benchmarks/bench_diagnose.py --write-protocol``) before any test case is generated.
+
+NOT_ONE = "none / not one of these"
+LABELS = (*CAUSES, NOT_ONE)
+
+# The tests in the order they are read: (statistic, its per-episode key, the label it names).
+PROTOCOL_TESTS = (
+    ("obs_far_fraction", "init_far", CAUSES[0]),
+    ("replay_deviation", "replay", CAUSES[1]),
+    ("onpath_error", "onpath_error", NOT_ONE),
+    ("stranded_fraction", "stranded", CAUSES[2]),
+)
+
+PROTOCOL_PATH = "protocols/q4_diagnostic.json"   # inside the package (``importlib.resources``)
+
+
+def onpath_errors(policy, trajectories) -> np.ndarray:
+    """Per held-out expert episode, the policy's mean squared action error against the expert's
+    recorded labels on the expert's own states (both clipped to [-1, 1]): how well the policy has
+    learnt the demonstrated behaviour where it was demonstrated."""
+    out = []
+    for t in trajectories:
+        ours = np.clip(np.asarray(policy(np.asarray(t.obs[:-1]))), -1.0, 1.0)
+        theirs = np.clip(np.asarray(t.acts), -1.0, 1.0)
+        out.append(float(np.mean(((ours - theirs) ** 2).sum(-1))))
+    return np.asarray(out)
+
+
+def system_reference(policy, train_trajs, train_seeds, heldout_trajs, n_replays: int = 10) -> dict:
+    """What one deployed system's statistics are measured against, from its own training data
+    and held-out expert episodes of its own training distribution (no deployment data): the
+    coverage scale; the coverage radius of INITIAL states (``far_init``: the 99th percentile of
+    held-out initial states' distance to the training initial states) and of all states
+    (``far``, as ``reference_run``); ``n_replays`` training episodes to replay; the policy's
+    on-path error on the held-out episodes."""
+    train_obs = np.concatenate([t.obs[:-1] for t in train_trajs])
+    scale = train_obs.std(0)
+    heldout_obs = np.concatenate([t.obs for t in heldout_trajs])
+    train_init = np.stack([t.obs[0] for t in train_trajs])
+    heldout_init = np.stack([t.obs[0] for t in heldout_trajs])
+    return {
+        "train_obs": train_obs,
+        "scale": scale,
+        "train_init": train_init,
+        "far_init": float(np.quantile(nearest_distance(heldout_init, train_init, scale), 0.99)),
+        "far": float(np.quantile(nearest_distance(heldout_obs, train_obs, scale), 0.99)),
+        "replay": (list(train_trajs[:n_replays]), list(train_seeds[:n_replays])),
+        "onpath_error": onpath_errors(policy, heldout_trajs),
+    }
+
+
+def deployment_statistics(make_env, deploy_trajs, reference) -> dict:
+    """The per-episode values behind the protocol's four statistics (``PROTOCOL_TESTS``):
+
+    - ``init_far`` (per deployment episode): 1 if its initial state is farther from the training
+      initial states than ``reference['far_init']``; before the policy acts, so its own errors
+      cannot be the reason;
+    - ``replay`` (per replayed training episode): its open-loop replay's deviation on the
+      deployment system ``make_env`` (``replay_deviations``); no policy is involved;
+    - ``onpath_error`` (per held-out expert episode, from the reference; no deployment involved):
+      the policy's action error on the demonstrated states;
+    - ``stranded`` (per deployment episode): 1 if it left the training states' neighbourhood
+      (``reference['far']``) and was still outside it at the end.
+    """
+    train_obs, scale, far = reference["train_obs"], reference["scale"], reference["far"]
+    init = nearest_distance(np.stack([t.obs[0] for t in deploy_trajs]), reference["train_init"], scale)
+    drift = drift_profile(deploy_trajs, train_obs, scale, far)
+    return {
+        "init_far": (init > reference["far_init"]).astype(float),
+        "replay": replay_deviations(make_env, *reference["replay"], scale),
+        "onpath_error": np.asarray(reference["onpath_error"], dtype=float),
+        "stranded": ((drift["first_departure"] >= 0) & ~drift["came_back"]).astype(float),
+    }
+
+
+def protocol_summary(per_episode: dict) -> dict:
+    """The four statistics: the means of ``deployment_statistics``' per-episode values."""
+    return {name: float(np.mean(per_episode[key])) for name, key, _ in PROTOCOL_TESTS}
+
+
+def protocol_thresholds(reference_per_episode, quantile: float = 0.99, n_boot: int = 4000,
+                        seed: int = 0, rounding: float = 1e-6) -> dict:
+    """Each statistic's threshold: the ``quantile`` of its sampling distribution over REFERENCE
+    runs (``deployment_statistics`` of systems on their own training distribution, one dict per
+    system): draw a system at random, resample its episodes with replacement, take the mean;
+    ``n_boot`` times. A test then fires on an unchanged system about ``1 - quantile`` of the time.
+    ``rounding`` is added to every threshold, so that a statistic that is exactly 0 on the
+    reference (a deterministic simulator's replay) does not fire on floating-point rounding."""
+    if not 0.5 <= quantile < 1:
+        raise ValueError(f"quantile must be in [0.5, 1), got {quantile!r}")
+    if not reference_per_episode:
+        raise ValueError("reference_per_episode must be a non-empty list (one dict per system), "
+                         "got an empty one")
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, key, _ in PROTOCOL_TESTS:
+        per_system = [np.asarray(r[key], dtype=float) for r in reference_per_episode]
+        members = rng.integers(len(per_system), size=n_boot)
+        means = [per_system[m][rng.integers(len(per_system[m]), size=len(per_system[m]))].mean()
+                 for m in members]
+        out[name] = float(np.quantile(means, quantile)) + rounding
+    return out
+
+
+def fired_tests(stats: dict, thresholds: dict) -> list:
+    """The labels of every test whose statistic exceeds its threshold, in the protocol's order."""
+    return [label for name, _, label in PROTOCOL_TESTS if stats[name] > thresholds[name]]
+
+
+def name_by_protocol(stats: dict, thresholds: dict) -> str:
+    """The protocol's answer: the label of the first test that fires (``NOT_ONE`` if none does).
+    Reading in order matters: rollouts from uncovered starts or on a changed robot also strand,
+    and a policy that never learnt the demonstrations strands without lacking recovery data."""
+    fired = fired_tests(stats, thresholds)
+    return fired[0] if fired else NOT_ONE
+
+
+def load_protocol(path=None) -> tuple[dict, str]:
+    """The committed protocol (``PROTOCOL_PATH`` in the package unless ``path`` is given) and the
+    sha256 of its bytes, so a reader can check it is the file that was fixed in advance."""
+    import hashlib
+    import json
+    from importlib import resources
+
+    raw = (resources.files("ilcourse").joinpath(PROTOCOL_PATH).read_bytes() if path is None
+           else open(path, "rb").read())
+    protocol = json.loads(raw)
+    missing = {name for name, _, _ in PROTOCOL_TESTS} - set(protocol.get("thresholds", {}))
+    if missing:
+        raise ValueError(f"protocol file {path or PROTOCOL_PATH}: thresholds missing for {sorted(missing)}")
+    return protocol, hashlib.sha256(raw).hexdigest()
