@@ -5,7 +5,7 @@ their failure where they do not, and the reward's transfer to changed dynamics."
 import numpy as np
 import pytest
 
-from ilcourse.algos import airl, gail
+from ilcourse.algos import airl, gail, tabular_gail
 from ilcourse.algos.maxent_irl import reward_transfer
 from ilcourse.envs.gridworlds import transfer_pairs
 
@@ -73,10 +73,11 @@ def test_transfer_new_wall_airl_g_reoptimised_is_optimal_gail_d_is_not(new_wall_
     assert out["success_optimal"] > 0.999 and out["success_irl"] > 0.999
     assert abs(out["return_irl"] - out["return_optimal"]) < 1e-9
     # GAIL: D is ~1/2 on every visited pair at its equilibrium, so as a reward it carries nothing.
-    rho_e = gail.occupancy(mdp, pi_e)
-    pi_gail, hist = gail.tabular_gail(mdp, rho_e)
+    rho_e = tabular_gail.occupancy(mdp, pi_e)
+    pi_gail, hist = tabular_gail.tabular_gail(mdp, rho_e)
     assert hist["js"][-1] < 1e-6
-    D = np.clip(gail.optimal_discriminator(rho_e, gail.occupancy(mdp, pi_gail)), 1e-8, 1 - 1e-8)
+    rho_gail = tabular_gail.occupancy(mdp, pi_gail)
+    D = np.clip(tabular_gail.optimal_discriminator(rho_e, rho_gail), 1e-8, 1 - 1e-8)
     out_gail = reward_transfer(mdp_new, gail.reward_from_d(D, "-log(1-D)"), pi_gail)
     assert out_gail["success_irl"] < 0.05
     assert out_gail["return_irl"] < out["return_irl"] - 0.3

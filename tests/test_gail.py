@@ -9,7 +9,7 @@ from line_env import Line, line_expert
 from scipy.spatial.distance import jensenshannon
 
 from ilcourse import theory
-from ilcourse.algos import gail
+from ilcourse.algos import gail, tabular_gail
 from ilcourse.data import Transitions, rollout
 from ilcourse.envs.dp import optimal_expert
 from ilcourse.envs.steer import SteerEnv, SteerExpert
@@ -19,9 +19,9 @@ from ilcourse.envs.tabular import gridworld
 @pytest.fixture(scope="module")
 def occupancies():
     mdp = gridworld()
-    rho_expert = gail.occupancy(mdp, optimal_expert(mdp).probs)
+    rho_expert = tabular_gail.occupancy(mdp, optimal_expert(mdp).probs)
     pi = np.random.default_rng(0).dirichlet(np.ones(mdp.n_actions), size=mdp.n_states)  # full support
-    return mdp, rho_expert, gail.occupancy(mdp, pi)
+    return mdp, rho_expert, tabular_gail.occupancy(mdp, pi)
 
 
 def test_occupancies_are_distributions(occupancies):
@@ -31,27 +31,27 @@ def test_occupancies_are_distributions(occupancies):
 
 def test_discriminator_trained_on_exact_occupancies_reaches_d_star(occupancies):
     _, rho_expert, rho_policy = occupancies
-    D, curve = gail.fit_tabular_discriminator(rho_expert, rho_policy)
+    D, curve = tabular_gail.fit_tabular_discriminator(rho_expert, rho_policy)
     with np.errstate(invalid="ignore"):  # 0 / 0 where neither visits: excluded below
         D_star = rho_expert / (rho_expert + rho_policy)  # written out here, independently
     seen = (rho_expert + rho_policy) > 0
     assert np.max(np.abs(D - D_star)[seen]) <= 1e-3
     # Its objective is 2 JS - log 4, JS computed independently (scipy returns sqrt(JS)).
     js = jensenshannon(rho_expert.ravel(), rho_policy.ravel()) ** 2
-    assert abs(gail.gail_objective(D, rho_expert, rho_policy) - (2 * js - np.log(4))) <= 1e-6
-    assert abs(gail.gail_objective(gail.optimal_discriminator(rho_expert, rho_policy), rho_expert, rho_policy)
-               - (2 * js - np.log(4))) <= 1e-12
-    assert abs(gail.js_divergence(rho_expert, rho_policy) - js) <= 1e-12
+    assert abs(tabular_gail.gail_objective(D, rho_expert, rho_policy) - (2 * js - np.log(4))) <= 1e-6
+    D_star = tabular_gail.optimal_discriminator(rho_expert, rho_policy)
+    assert abs(tabular_gail.gail_objective(D_star, rho_expert, rho_policy) - (2 * js - np.log(4))) <= 1e-12
+    assert abs(tabular_gail.js_divergence(rho_expert, rho_policy) - js) <= 1e-12
     assert curve[-1] < curve[0]
 
 
 def test_tabular_gail_drives_js_to_zero_and_matches_the_occupancy(occupancies):
     mdp, rho_expert, _ = occupancies
-    pi, history = gail.tabular_gail(mdp, rho_expert, n_iterations=300)
+    pi, history = tabular_gail.tabular_gail(mdp, rho_expert, n_iterations=300)
     js = np.array(history["js"])
     assert js[0] > 0.3 and js[-1] < 2e-3
     assert np.all(np.diff(js[10:]) < 1e-9)  # monotone after the first Adam steps
-    tv = 0.5 * np.abs(gail.occupancy(mdp, pi) - rho_expert).sum()
+    tv = 0.5 * np.abs(tabular_gail.occupancy(mdp, pi) - rho_expert).sum()
     assert tv < 0.01
     assert history["success"][-1] > 0.99
 
@@ -81,9 +81,9 @@ def test_bad_input():
     with pytest.raises(ValueError, match="D must"):
         gail.reward_from_d(np.array([0.5, 1.0]))
     with pytest.raises(ValueError, match="rho_expert and rho_policy"):
-        gail.optimal_discriminator(np.ones(4) / 4, np.ones(5) / 5)
+        tabular_gail.optimal_discriminator(np.ones(4) / 4, np.ones(5) / 5)
     with pytest.raises(ValueError, match="rho_policy"):
-        gail.optimal_discriminator(np.ones(4) / 4, np.ones(4))
+        tabular_gail.optimal_discriminator(np.ones(4) / 4, np.ones(4))
     data = Transitions(np.zeros((5, SteerEnv.OBS_DIM)), np.zeros((5, 3)))
     with pytest.raises(ValueError, match="expert pairs must match"):
         gail.train(SteerEnv, data, total_steps=64)
@@ -191,7 +191,7 @@ def test_final_success_is_the_state_after_the_last_action():
     pi = optimal_expert(mdp).probs
     d_last = theory.state_distributions(mdp, pi)[-1]
     s_T = sum(d_last[s] * pi[s, a] * mdp.P[s, a] for s in range(mdp.n_states) for a in range(mdp.n_actions))
-    assert abs(gail.final_success(mdp, pi) - float(s_T @ mdp.success)) < 1e-12
-    _, history = gail.tabular_gail(mdp, gail.occupancy(mdp, pi), n_iterations=2)
+    assert abs(tabular_gail.final_success(mdp, pi) - float(s_T @ mdp.success)) < 1e-12
+    _, history = tabular_gail.tabular_gail(mdp, tabular_gail.occupancy(mdp, pi), n_iterations=2)
     pi0 = np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)  # the first iterate is ~uniform
-    assert abs(history["success"][0] - gail.final_success(mdp, pi0)) < 0.05
+    assert abs(history["success"][0] - tabular_gail.final_success(mdp, pi0)) < 0.05

@@ -5,7 +5,7 @@ ANSWER_FUNCTIONS = {
     "discriminator_loss": [
         "ilcourse.algos.gail:discriminator_loss",
         # V(D) = E_{rho_E}[log D] + E_{rho_pi}[log(1 - D)]: minus the loss, on occupancies
-        "ilcourse.algos.gail:gail_objective",
+        "ilcourse.algos.tabular_gail:gail_objective",
     ],
 }
 
