@@ -80,7 +80,8 @@ def test_demo_end_to_end_writes_its_html_replay(tmp_path, capsys):
 TINY = {
     "bc-drift": ["--demos", "2", "--horizon", "20", "--episodes", "2"],
     "t2-vs-t": ["--horizon", "20"],
-    "dagger-reacher": ["--demos", "2", "--horizon", "20", "--rounds", "1", "--episodes", "2", "--bc-steps", "5"],
+    "dagger-reacher": ["--demos", "2", "--horizon", "20", "--rounds", "1", "--episodes", "2",
+                       "--bc-steps", "5"],
     "irl-reward": ["--demos", "5"],
     "gail-steer": ["--demos", "1", "--steps", "2048", "--episodes", "2"],
     "exposure-bias": ["--conversations", "4"],
