@@ -29,7 +29,7 @@ import torch
 from torch import nn
 
 from ilcourse.envs.tabular import TabularPolicy  # noqa: F401  (one class: the tabular MDPs' policies)
-from ilcourse.utils import check_positive_int
+from ilcourse.utils import check_positive, check_positive_int
 
 # The course's networks are tiny (two layers of 64): on a laptop CPU one thread is several
 # times faster than torch's default of one thread per core, which spends its time in
@@ -167,8 +167,12 @@ class GaussianMixturePolicy(MLPPolicy):
     """
 
     def __init__(self, obs_dim: int, act_dim: int, n_components: int = 2, hidden=(64, 64),
-                 seed: int = 0):
+                 seed: int = 0, min_std: float | None = None):
         self.act_dim = check_positive_int("act_dim", act_dim)
+        # A floor on sigma_k (None: exp(-5)). On demonstrations from a deterministic expert the NLL
+        # rewards ever narrower components where the fit is already good and neglects the rest;
+        # a floor keeps each component's loss close to a squared error, so every state counts.
+        self.min_log_std = -5.0 if min_std is None else math.log(check_positive("min_std", min_std))
         self.n_components = check_positive_int("n_components", n_components)
         K, d = self.n_components, self.act_dim
         # one head: K mixture logits, K * d means, K * d log-stds
@@ -186,7 +190,7 @@ class GaussianMixturePolicy(MLPPolicy):
         out = self.net(self.normalize(obs))
         logits = out[:, :K]
         mu = out[:, K : K + K * d].reshape(-1, K, d)
-        log_std = out[:, K + K * d :].reshape(-1, K, d).clamp(-5.0, 2.0)  # keep sigma sane
+        log_std = out[:, K + K * d :].reshape(-1, K, d).clamp(self.min_log_std, 2.0)  # keep sigma sane
         components = torch.distributions.Independent(torch.distributions.Normal(mu, log_std.exp()), 1)
         return torch.distributions.MixtureSameFamily(
             torch.distributions.Categorical(logits=logits), components)
@@ -268,3 +272,59 @@ def gaussian_nll_fixed_sigma(mse: float, sigma: float, act_dim: int) -> float:
     """The Gaussian NLL with fixed sigma written through the MSE (per sample):
     -log N(a; mu, sigma^2 I) = ||a - mu||^2 / (2 sigma^2) + (act_dim / 2) log(2 pi sigma^2)."""
     return mse / (2 * sigma**2) + 0.5 * act_dim * math.log(2 * math.pi * sigma**2)
+
+
+
+
+
+class MixtureChunkPolicy:
+    """Run a mixture over action CHUNKS: draw one component, play part of its chunk, draw again.
+
+    ``mixture`` is a ``GaussianMixturePolicy`` fitted to chunk targets (the next ``chunk`` actions
+    flattened, ``ilcourse.algos.chunking.chunk_targets``): each component c proposes a whole
+    sequence mu_c(s) = (a_t, ..., a_{t+chunk-1}). Every ``execute`` steps the policy draws
+    ``c ~ Categorical(w(s))`` and plays the first ``execute`` actions of mu_c(s), open loop:
+
+    - ``execute=1`` draws anew at every step: near the split, where the left and right components
+      weigh about the same, consecutive steps can take different sides (mode switching);
+    - ``execute=k > 1`` commits: one draw, one side, for k steps, long enough to leave the place
+      where the sides split (too long a k loses the feedback that corrects small errors).
+
+    Each played sequence is a component's mean, one a demonstrator could have produced, not the
+    average of two. A stateful policy: ``reset()`` starts an episode (``ilcourse.evaluation``
+    calls it); ``decisions`` counts the draws of the current episode.
+    """
+
+    def __init__(self, mixture: GaussianMixturePolicy, chunk: int, act_dim: int,
+                 execute: int | None = None, seed: int = 0):
+        if not isinstance(mixture, GaussianMixturePolicy):
+            raise TypeError(f"mixture must be a GaussianMixturePolicy, got {type(mixture).__name__}")
+        self.chunk = check_positive_int("chunk", chunk)
+        self.act_dim = check_positive_int("act_dim", act_dim)
+        if mixture.act_dim != self.chunk * self.act_dim:
+            raise ValueError(f"mixture must output chunk * act_dim = {self.chunk * self.act_dim} numbers "
+                             f"per component, got act_dim {mixture.act_dim}")
+        self.execute = self.chunk if execute is None else check_positive_int("execute", execute)
+        if self.execute > self.chunk:
+            raise ValueError(f"execute must be <= chunk = {self.chunk}, got {self.execute}")
+        self.mixture = mixture
+        self._rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self.plan, self.decisions = [], 0
+
+    @torch.no_grad()
+    def __call__(self, obs) -> np.ndarray:
+        if not self.plan:  # a decision: which demonstrated sequence to follow next
+            x, single = self.mixture._obs_tensor(obs)
+            if not single:
+                raise ValueError(f"obs must be one observation of shape ({self.mixture.obs_dim},), "
+                                 f"got a batch of shape {np.shape(obs)}")
+            dist = self.mixture.forward(x)
+            w = dist.mixture_distribution.probs[0].double().numpy()
+            c = int(self._rng.choice(len(w), p=w / w.sum()))
+            seq = dist.component_distribution.mean[0, c].numpy().reshape(self.chunk, self.act_dim)
+            self.plan = list(seq[: self.execute].astype(np.float32))
+            self.decisions += 1
+        return self.plan.pop(0)

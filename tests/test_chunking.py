@@ -45,12 +45,18 @@ def test_open_loop_queries_every_k_steps():
     assert policy.t == 0 and not policy.plan
 
 
-def test_temporal_ensembling_weights_older_chunks_less():
+def test_temporal_ensembling_weights_the_oldest_chunk_most_as_act_does():
+    # ACT (Zhao et al. 2023, imitate_episodes.py): weights exp(-k i), i = 0 for the OLDEST prediction
     chunks = iter([np.array([0.0, 0.0, 1.0, 1.0]), np.array([4.0, 4.0, 9.0, 9.0])])
     policy = chunking.ChunkedPolicy(lambda obs: next(chunks), 2, 2, mode="ensemble", ensemble_decay=np.log(2))
     np.testing.assert_allclose(policy(None), [0.0, 0.0])
-    # step 1: chunk 0 says 1 (age 1, weight 1/2), chunk 1 says 4 (age 0, weight 1)
-    np.testing.assert_allclose(policy(None), [(0.5 * 1 + 4) / 1.5] * 2)
+    # step 1: chunk 0 (the oldest, i = 0, weight 1) says 1, chunk 1 (i = 1, weight 1/2) says 4
+    np.testing.assert_allclose(policy(None), [(1 + 0.5 * 4) / 1.5] * 2)
+
+
+def test_temporal_ensembling_default_is_acts_constant():
+    policy = chunking.ChunkedPolicy(lambda obs: np.zeros(4), 2, 2, mode="ensemble")
+    assert policy.decay == pytest.approx(0.01)
 
 
 def test_bad_mode():

@@ -83,6 +83,7 @@ TINY = {
     "dagger-reacher": ["--demos", "2", "--horizon", "20", "--rounds", "1", "--episodes", "2",
                        "--bc-steps", "5"],
     "irl-reward": ["--demos", "5"],
+    "multimodal": ["--demos", "5", "--steps", "50", "--episodes", "4"],
     "gail-steer": ["--demos", "1", "--steps", "2048", "--episodes", "2"],
     "exposure-bias": ["--conversations", "4"],
     "coverage": ["--sizes", "2", "4", "--steps", "5", "--episodes", "2"],

@@ -130,3 +130,53 @@ def test_controlled_features_are_what_the_agent_changes():
     open_task = set(SteerEnv.controlled_features().tolist())
     assert with_obstacle == open_task | set(index[L["obstacle_minus_agent"]])
     assert not with_obstacle & set(index[L["goal_xy"]]) and not with_obstacle & set(index[L["obstacle_xy"]])
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_late_split_expert_succeeds_passes_its_side_and_never_switches(side):
+    from ilcourse.envs.steer import mode_switches, passed_side
+    from ilcourse.evaluation import evaluate
+
+    env = SteerEnv(obstacle=True, crash_on_contact=True)
+    runs = evaluate(env, SteerExpert(env, side=side, split_distance=0.4), range(40), keep_trajectories=True)
+    assert runs.success.all()
+    assert all(passed_side(t) == side and mode_switches(t) == 0 for t in runs.trajectories)
+
+
+def test_crash_on_contact_ends_the_episode_without_success():
+    env = SteerEnv(obstacle=True, crash_on_contact=True)
+    obs, _ = env.reset(seed=0)
+    for _ in range(env.horizon):  # head straight for the obstacle's centre
+        to = obs[L["obstacle_minus_agent"]]
+        obs, _, terminated, truncated, info = env.step(to / np.linalg.norm(to))
+        if terminated or truncated:
+            break
+    assert terminated and info["crashed"] and not info["is_success"]
+    assert env.touches_obstacle(env.agent.position)
+    slide = SteerEnv(obstacle=True)  # the default: contact does not end the episode
+    obs, _ = slide.reset(seed=0)
+    to = obs[L["obstacle_minus_agent"]]
+    for _ in range(12):
+        obs, _, terminated, _, info = slide.step(to / np.linalg.norm(to))
+        assert not terminated and "crashed" not in info
+
+
+def test_mode_switches_counts_side_changes_in_front_of_the_obstacle():
+    from ilcourse.data import Trajectory
+    from ilcourse.envs.steer import mode_switches
+
+    obs = np.zeros((4, SteerEnv.OBS_DIM), np.float32)
+    obs[:, L["obstacle_flag"]] = 1.0
+    obs[:, L["obstacle_xy"]] = (0.0, 0.0)
+    obs[:, L["goal_xy"]] = (1.0, 0.0)   # obstacle -> goal along +x: left is +y
+    obs[:, L["agent_xy"]] = [(-0.4, 0.0), (-0.35, 0.05), (-0.3, -0.05), (-0.25, 0.05)]
+    acts = np.array([[0.5, 0.8], [0.5, -0.8], [0.5, 0.8]], np.float32)
+    assert mode_switches(Trajectory(obs, acts, np.zeros(3))) == 2
+    assert mode_switches(Trajectory(obs, np.abs(acts), np.zeros(3))) == 0
+
+
+def test_bad_new_arguments():
+    with pytest.raises(ValueError, match="crash_on_contact"):
+        SteerEnv(crash_on_contact=True)
+    with pytest.raises(ValueError, match="split_distance"):
+        SteerExpert(SteerEnv(obstacle=True), split_distance=0.05)

@@ -8,14 +8,25 @@ actions and run in one of two ways:
 - **open-loop chunks**: query the policy every k steps and execute the whole chunk; the episode
   has T / k decisions instead of T, so the effective horizon of compounding shrinks by k, at the
   price of k - 1 steps without feedback;
-- **temporal ensembling** (ACT, Sec. 3.3): query every step; the action executed at time t is the
-  weighted average of every chunk that predicted a_t, with weights w_i = exp(-m i) for the chunk
-  queried i steps ago (``m`` = ``ensemble_decay``). It keeps feedback at every step and smooths
-  out the errors of single predictions.
+- **temporal ensembling** (ACT, Zhao et al. 2023, arXiv 2304.13705, Sec. 3.3): query every step;
+  the action executed at time t is the weighted average of every chunk that predicted a_t, with
+  weights w_i = exp(-m i) where i = 0 is the OLDEST of those chunks, i = 1 the next, and so on
+  (``m`` = ``ensemble_decay``, default 0.01). This follows ACT's code (``imitate_episodes.py``:
+  ``exp_weights = np.exp(-k * np.arange(len(actions_for_curr_step)))`` with ``k = 0.01``, the rows
+  in the order they were queried): the oldest prediction weighs most, and with m = 0.01 the
+  weights are nearly equal, so the ensemble is close to a plain average of the last k chunks. It
+  keeps feedback at every step and smooths out the errors of single predictions.
 
 Training is plain BC (MSE) on chunk targets; with k = 1 it is exactly behaviour cloning. Near the
 end of an episode, where fewer than k expert actions remain, the chunk is padded by repeating the
 last action (what the expert would keep doing at rest).
+
+What chunking does NOT do with an MSE loss: commit to one of several modes. The MSE's minimiser is
+the conditional mean of the target, here of the whole chunk, so with demonstrations that go round
+an obstacle on either side an MSE chunk predicts the average sequence, just as a one-step regressor
+predicts the average action (notebook 02b). Committing to a mode needs a generative head over
+chunks: ACT's conditional VAE, a diffusion policy (Chi et al. 2023) or a flow-matching policy
+(``ilcourse.algos.flow_matching``), or a mixture (``ilcourse.policies.MixtureChunkPolicy``).
 """
 
 from __future__ import annotations
@@ -54,11 +65,12 @@ class ChunkedPolicy:
     """Run a chunk predictor ``net(obs) -> (k * act_dim,)`` as a policy obs -> action.
 
     ``mode="open"``: a new chunk every k steps, executed in full. ``mode="ensemble"``: a new chunk
-    every step; the action is the exp(-ensemble_decay * age)-weighted mean of all chunks' predictions
-    for this step. Call ``reset()`` at the start of each episode (``ilcourse.evaluation`` does).
+    every step; the action is the weighted mean of all chunks' predictions for this step, weight
+    exp(-ensemble_decay * i) with i = 0 for the oldest chunk (ACT's convention and constant 0.01).
+    Call ``reset()`` at the start of each episode (``ilcourse.evaluation`` does).
     """
 
-    def __init__(self, net, k: int, act_dim: int, mode: str = "open", ensemble_decay: float = 0.1):
+    def __init__(self, net, k: int, act_dim: int, mode: str = "open", ensemble_decay: float = 0.01):
         self.net, self.k, self.act_dim = net, _check_k(k), int(act_dim)
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -79,9 +91,10 @@ class ChunkedPolicy:
             action = self.plan.pop(0)
         else:
             self.chunks.append((self.t, np.asarray(self.net(obs)).reshape(self.k, self.act_dim)))
-            # every chunk queried at time q predicts step t as its row t - q; weight exp(-m * age)
+            # every chunk queried at time q predicts step t as its row t - q. The deque holds them
+            # oldest first, and i = 0, 1, ... counts from the oldest: weight exp(-m * i), as in ACT
             preds = np.stack([chunk[self.t - q] for q, chunk in self.chunks])
-            weights = np.exp(-self.decay * np.array([self.t - q for q, _ in self.chunks]))
+            weights = np.exp(-self.decay * np.arange(len(preds)))
             action = weights @ preds / weights.sum()
         self.t += 1
         return np.asarray(action, dtype=np.float32)

@@ -13,6 +13,7 @@ from ilcourse.demos import (  # noqa: F401  (imported for their registration)
     exposure_bias,
     gail_steer,
     irl_reward,
+    multimodal,
     t2_vs_t,
 )
 from ilcourse.demos.registry import DEMOS, Demo, Result, demo

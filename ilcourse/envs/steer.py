@@ -17,7 +17,10 @@ World (arena units, y points UP, the arena is the square [-1, 1] x [-1, 1]):
   and goal (jittered by up to 0.03 across the line), so the agent must go round one side;
 - ``blocked_side='left'`` (or ``'right'``) adds a wall from the obstacle to the arena edge on
   that side (left = counter-clockwise of the direction obstacle -> goal, as in PushBox:
-  ``ilcourse.envs.arena.blocked_wall``), so only the other side is open.
+  ``ilcourse.envs.arena.blocked_wall``), so only the other side is open;
+- ``crash_on_contact=True`` makes touching the obstacle a failure that ends the episode (a robot
+  that must not bump into things): the episode TERMINATES at the contact with
+  ``info['crashed'] = True`` and no success. By default the agent slides along the obstacle.
 
 Episode: ``reset(seed=s)`` draws the layout from ``s`` (same seed, same episode, bit for bit).
 The reward is ``r_t = -||agent_{t+1} - goal||``. ``info['is_success']`` is set on every step
@@ -75,6 +78,8 @@ class SteerEnv(gym.Env):
             every episode lasts ``horizon`` steps (see the module docstring).
         render_mode: None or 'rgb_array' (a ``render_size`` x ``render_size`` uint8 image).
         render_size: image side in pixels.
+        crash_on_contact: touching the obstacle ends the episode as a failure (see the module
+            docstring); needs ``obstacle=True``.
 
     Attributes for the expert and replays: the geometry constants below and, for the current
     episode, ``goal``, ``obstacle_xy`` (None without obstacle) and ``wall`` ((start, end) or None).
@@ -131,6 +136,7 @@ class SteerEnv(gym.Env):
         absorbing_goal: bool = False,
         render_mode: str | None = None,
         render_size: int = 128,
+        crash_on_contact: bool = False,
     ):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise TypeError(f"horizon must be an int, got {type(horizon).__name__}")
@@ -144,6 +150,11 @@ class SteerEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if not isinstance(absorbing_goal, (bool, np.bool_)):
             raise TypeError(f"absorbing_goal must be a bool, got {type(absorbing_goal).__name__}")
+        if not isinstance(crash_on_contact, (bool, np.bool_)):
+            raise TypeError(f"crash_on_contact must be a bool, got {type(crash_on_contact).__name__}")
+        if crash_on_contact and not obstacle:
+            raise ValueError("crash_on_contact=True needs obstacle=True, got obstacle=False")
+        self.crash_on_contact = bool(crash_on_contact)
         self.horizon = int(horizon)
         self.obstacle = bool(obstacle)
         self.blocked_side = blocked_side
@@ -214,6 +225,9 @@ class SteerEnv(gym.Env):
             self.agent.velocity = self.control.velocity = (0.0, 0.0)
             info["absorbed_at"] = self.t
         terminated = bool(info["is_success"]) and not self.absorbing_goal
+        if self.crash_on_contact:
+            info["crashed"] = self.touches_obstacle(self.agent.position)
+            terminated = terminated or info["crashed"]
         truncated = self.t >= self.horizon and not terminated
         return self._obs(), reward, terminated, truncated, info
 
@@ -234,6 +248,15 @@ class SteerEnv(gym.Env):
             dtype=np.float32,
         )
         return np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+
+    def touches_obstacle(self, agent_xy, margin: float = 0.005) -> bool:
+        """True when a disk at ``agent_xy`` touches the obstacle (within ``margin``: the physics keeps
+        the two disks from overlapping, so a contact shows as a centre distance of about the sum of
+        the radii)."""
+        if self.obstacle_xy is None:
+            return False
+        gap = np.linalg.norm(np.asarray(agent_xy, dtype=np.float64) - self.obstacle_xy)
+        return bool(gap <= self.obstacle_radius + self.agent_radius + margin)
 
     def _info(self) -> dict:
         x, y = self.agent.position
@@ -301,13 +324,21 @@ class SteerExpert:
     question 3; with the left blocked by a wall it runs into the wall and never arrives.
     It slows down within ``slow_radius`` of the goal and plays 0 in the absorbing state.
 
+    With ``split_distance=d`` the expert first heads for the point ``d`` in front of the obstacle
+    (on the line goal -> obstacle) and turns to its side only there: left and right demonstrations
+    then share their approach and part at one place, straight in front of the obstacle, where
+    their average points at it (notebook 02b). ``None`` (default) turns from the start.
+
     Args:
         env: a SteerEnv (wrapped or not); its geometry constants are read once.
         side: 'left', 'right' (relative to the direction obstacle -> goal) or 'random' (per
             episode, from a hash of the goal and obstacle in the observation mixed with ``seed``).
+        seed: mixed into the hash of ``side='random'`` (another seed, another draw of sides).
+        split_distance: None or a distance > the obstacle's radius + ``across``'s clearance: where
+            the approach ends and the turn to ``side`` begins (see above).
     """
 
-    def __init__(self, env, side: str = "left", seed: int = 0):
+    def __init__(self, env, side: str = "left", seed: int = 0, split_distance: float | None = None):
         base = getattr(env, "unwrapped", env)
         if not isinstance(base, SteerEnv):
             raise TypeError(f"env must be a SteerEnv, got {type(base).__name__}")
@@ -319,6 +350,14 @@ class SteerExpert:
         self.ahead = 0.12  # waypoints this far before / past the obstacle, along obstacle -> goal
         self.slow_radius = 0.2
         self.goal_tolerance = base.goal_tolerance
+        if split_distance is not None:
+            ok = (isinstance(split_distance, (int, float, np.floating))
+                  and not isinstance(split_distance, bool))
+            if not (ok and math.isfinite(split_distance) and split_distance > self.ahead):
+                raise ValueError(f"split_distance must be None or a number > {self.ahead} (the waypoints' "
+                                 f"distance before the obstacle), got {split_distance!r}")
+            split_distance = float(split_distance)
+        self.split_distance = split_distance
 
     def side_for(self, obs) -> str:
         if self.side != "random":
@@ -339,6 +378,8 @@ class SteerExpert:
         along, beside = (agent - o) @ u, (agent - o) @ n
         if along > 0.0:
             return goal
+        if self.split_distance is not None and along < -self.split_distance:
+            return o - self.split_distance * u  # the shared approach, straight at the obstacle
         if along > -self.ahead or beside > 0.7 * self.across:
             return o + self.across * n + self.ahead * u
         return o + self.across * n - self.ahead * u
@@ -353,3 +394,42 @@ class SteerExpert:
         # Slow down near the goal (not near a waypoint) so the last step lands inside it.
         speed = float(np.clip(np.linalg.norm(goal - agent) / self.slow_radius, 0.5, 1.0))
         return np.clip(speed * to / dist, -1.0, 1.0).astype(np.float32)
+
+
+def passed_side(obs, layout=None) -> str | None:
+    """Which side of the obstacle an episode passed on: 'left', 'right' (as ``SteerExpert``'s
+    ``side``: relative to the direction obstacle -> goal), or None if it never came level with
+    the obstacle. ``obs`` is the episode's (T+1, obs_dim) observations (or a ``Trajectory``)."""
+    L = SteerEnv.OBS_LAYOUT if layout is None else layout
+    obs = np.asarray(getattr(obs, "obs", obs), dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[1] != SteerEnv.OBS_DIM:
+        raise ValueError(f"obs must have shape (T+1, {SteerEnv.OBS_DIM}), got {obs.shape}")
+    if obs[0, L["obstacle_flag"]][0] < 0.5:
+        return None
+    o, goal = obs[0, L["obstacle_xy"]], obs[0, L["goal_xy"]]
+    u = (goal - o) / np.linalg.norm(goal - o)
+    n = np.array([-u[1], u[0]])
+    rel = obs[:, L["agent_xy"]] - o
+    level = np.abs(rel @ u) < SteerEnv.obstacle_radius  # the steps beside the obstacle
+    if not level.any():
+        return None
+    return "left" if (rel[level] @ n).mean() > 0 else "right"
+
+
+def mode_switches(trajectory, min_lateral: float = 0.4, reach: float = 0.6) -> int:
+    """How often an episode changed sides in front of the obstacle: the number of sign changes of
+    the actions' sideways component (along the normal of obstacle -> goal) over the steps where
+    the agent is before the obstacle and within ``reach`` of it, counting only decisive sideways
+    actions (|component| >= ``min_lateral``). An expert that picks a side scores 0."""
+    L = SteerEnv.OBS_LAYOUT
+    obs, acts = np.asarray(trajectory.obs, dtype=np.float64), np.asarray(trajectory.acts, dtype=np.float64)
+    if obs[0, L["obstacle_flag"]][0] < 0.5 or len(acts) == 0:
+        return 0
+    o, goal = obs[0, L["obstacle_xy"]], obs[0, L["goal_xy"]]
+    u = (goal - o) / np.linalg.norm(goal - o)
+    n = np.array([-u[1], u[0]])
+    rel = obs[:-1, L["agent_xy"]] - o
+    sideways = acts @ n
+    near = (rel @ u < 0) & (np.linalg.norm(rel, axis=1) < reach) & (np.abs(sideways) >= min_lateral)
+    signs = np.sign(sideways[near])
+    return int(np.sum(signs[1:] != signs[:-1]))

@@ -259,6 +259,33 @@ def _arena_bounds(base) -> tuple[float, float, float, float]:
     return tuple(b) if b.size == 4 else (b[0], b[0], b[1], b[1])
 
 
+def steer_shapes(env, obs):
+    """Steer seen from above, for ``ilcourse.viz.meshcat.replay_shapes``: agent, goal, obstacle, walls."""
+    base = getattr(env, "unwrapped", env)
+    L = type(base).OBS_LAYOUT
+    obs = np.asarray(getattr(obs, "obs", obs), dtype=np.float64)
+    h = 0.4 * base.agent_radius
+
+    def at(xy, z):
+        return np.array([pose((x, y, z)) for x, y in xy])
+
+    x0, y0, x1, y1 = _arena_bounds(base)
+    shapes = [
+        Shape("floor", "box", ((x1 - x0) / 2, (y1 - y0) / 2, h / 4), (0.93, 0.93, 0.9, 1.0),
+              pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 4))[None], shared=True),
+        Shape("agent", "cylinder", (float(base.agent_radius), h), (0.85, 0.25, 0.25, 1.0),
+              at(obs[:, L["agent_xy"]], h)),
+        Shape("goal", "cylinder", (float(base.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
+              at(obs[:1, L["goal_xy"]], h / 8)),
+    ]
+    if obs[0, L["obstacle_flag"]][0] > 0.5:
+        shapes.append(Shape("obstacle", "cylinder", (float(base.obstacle_radius), h), (0.3, 0.3, 0.3, 1.0),
+                            at(obs[:1, L["obstacle_xy"]], h)))
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    shapes += [_wall(f"edge{i}", corners[i], corners[(i + 1) % 4], base.wall_radius, h) for i in range(4)]
+    return shapes
+
+
 def task_shapes(env):
     """The function ``(env, obs) -> shapes`` that draws ``env``'s task, or None for another env.
 
@@ -275,6 +302,10 @@ def task_shapes(env):
 
     if isinstance(base, ReacherEnv):
         return reacher_shapes
+    from ilcourse.envs.steer import SteerEnv
+
+    if isinstance(base, SteerEnv):
+        return steer_shapes
     return None
 
 

@@ -1,0 +1,106 @@
+"""``ilcourse demo multimodal``: two ways round an obstacle; MSE averages them, a mixture commits (02b).
+
+Steer with an obstacle that ends the episode on contact. The demonstrations go round on the left
+and on the right from the same layouts. MSE behaviour cloning predicts their average, straight at
+the obstacle; a mixture over action chunks, drawn once per ``execute`` steps, follows one side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, _with_default, demo, knob, positive_int
+
+SPLIT_DISTANCE = 0.35  # where the expert turns: 0.35 in front of the obstacle's centre
+CHUNK, EXECUTE = 6, 4  # the mixture predicts 6 actions and plays 4 of them per draw
+
+
+def make_env():
+    from ilcourse.envs.steer import SteerEnv
+
+    return SteerEnv(obstacle=True, crash_on_contact=True)
+
+
+def bimodal_demos(env, n_layouts: int, seed: int):
+    """Each of ``n_layouts`` layouts demonstrated twice: once round the left, once round the right."""
+    from ilcourse.data import rollout
+    from ilcourse.envs.steer import SteerExpert
+
+    return [t for side in ("left", "right")
+            for t in rollout(env, SteerExpert(env, side=side, split_distance=SPLIT_DISTANCE), n_layouts,
+                             seed=seed)]
+
+
+def train_mixture(demos, seed: int, n_steps: int = 3000):
+    """A 2-component mixture over chunks of CHUNK actions (sigma floored at 0.1), ``n_steps`` Adam steps."""
+    from ilcourse.algos import bc, chunking
+    from ilcourse.policies import GaussianMixturePolicy
+
+    data = chunking.chunk_targets(demos, CHUNK)
+    mixture = GaussianMixturePolicy(data.obs.shape[1], data.acts.shape[1], n_components=2, seed=seed,
+                                    min_std=0.1)
+    return bc.train(data, loss="gmm", policy=mixture, fit_normalizer=True, n_steps=n_steps, lr=1e-3,
+                    val_fraction=0.0, seed=seed)[0]
+
+
+def draw_paths(ax, trajectories, env, title: str = ""):
+    """Agent paths from above over their layouts: obstacle grey, goal a star, a cross where it crashed."""
+    import matplotlib.pyplot as plt
+
+    L = env.OBS_LAYOUT
+    for i, t in enumerate(trajectories):
+        colour = f"C{i % 10}"
+        ax.plot(*t.obs[:, L["agent_xy"]].T, "-", color=colour, lw=1.5)
+        ax.plot(*t.obs[0, L["goal_xy"]], "*", color=colour, ms=11)
+        ax.add_patch(plt.Circle(t.obs[0, L["obstacle_xy"]], env.obstacle_radius, color=colour, alpha=0.2))
+        if t.infos and t.infos[-1].get("crashed"):
+            ax.plot(*t.obs[-1, L["agent_xy"]], "x", color="k", ms=9, mew=2)
+    ax.set(xlim=(-1, 1), ylim=(-1, 1), aspect="equal", xlabel="x", ylabel="y", title=title)
+    return ax
+
+
+@demo(
+    "multimodal",
+    notebook="02b_multimodal_bc (sections 2-4)",
+    help="Multimodal demonstrations on Steer: the expert goes round an obstacle on the left or on the right; "
+    "MSE behaviour cloning averages the two and drives into the obstacle, a mixture over action chunks "
+    "commits to one side. Lecture settings: 50 layouts demonstrated on both sides, 3,000 mixture steps, "
+    "100 evaluation episodes.",
+    knobs=[_with_default(DEMOS_KNOB, 50),
+           knob("--steps", type=positive_int, default=3000,
+                help="the mixture's Adam steps (default %(default)s)"),
+           _with_default(EPISODES_KNOB, 100)],
+)
+def multimodal(args, progress) -> Result:
+    import matplotlib.pyplot as plt
+
+    from ilcourse.algos import bc
+    from ilcourse.data import Transitions
+    from ilcourse.envs.steer import passed_side
+    from ilcourse.evaluation import evaluate
+    from ilcourse.policies import MixtureChunkPolicy
+
+    env = make_env()
+    progress("record demonstrations (each layout left and right)")
+    demos = bimodal_demos(env, args.demos, seed=args.seed)
+    progress("MSE behaviour cloning")
+    mse, _ = bc.train(Transitions.from_trajectories(demos), loss="mse", val_fraction=0.1, seed=args.seed)
+    progress("mixture over action chunks")
+    mixture = train_mixture(demos, args.seed, n_steps=args.steps)
+    policies = {"MSE": mse,
+                "mixture, drawn every step": MixtureChunkPolicy(mixture, CHUNK, 2, execute=1, seed=args.seed),
+                f"mixture, committed for {EXECUTE} steps":
+                    MixtureChunkPolicy(mixture, CHUNK, 2, execute=EXECUTE, seed=args.seed)}
+    progress("evaluate")
+    episodes = range(10_000, 10_000 + args.episodes)
+    runs = {name: evaluate(env, p, episodes, keep_trajectories=True) for name, p in policies.items()}
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 4.4), layout="constrained")
+    lines = []
+    for ax, (name, run) in zip(axes, runs.items()):
+        crashed = np.mean([t.infos[-1].get("crashed", False) for t in run.trajectories])
+        left = np.mean([passed_side(t) == "left" for t in run.trajectories])
+        draw_paths(ax, run.trajectories[:6], env, title=f"{name}\nsuccess {run.success_rate:.2f}")
+        lines.append(f"{name:32s} success {run.success_rate:.2f} | crashed into the obstacle {crashed:.2f} | "
+                     f"went left {left:.2f}")
+    committed = runs[f"mixture, committed for {EXECUTE} steps"].trajectories
+    return Result(fig, (committed[0], env, None), lines)
