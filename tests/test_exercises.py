@@ -54,7 +54,7 @@ FIXTURES = ROOT / "tests" / "fixtures" / "grading"
 FIXTURE = FIXTURES / "grading_fixture.ipynb"
 
 # The notebooks held to (a)-(c) only (module docstring). Empty it one stem at a time.
-NOT_YET_CONVERTED = {"07b_offline_imitation_tools"}
+NOT_YET_CONVERTED: set[str] = set()
 MIN_WRONG_ANSWERS = 8
 MIN_WRONG_ANSWERS_NOT_YET_CONVERTED = 3
 MIN_RIGHT_ANSWERS = 2
