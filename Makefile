@@ -42,7 +42,7 @@ lab: $(STUDENT_STAMP)
 
 # ruff, then the import-linter contracts of pyproject.toml (the one-way layers; algorithms import only what they extend).
 lint: setup notebooks-clean
-	$(VENV)/bin/ruff check ilcourse tests benchmarks grading
+	$(VENV)/bin/ruff check ilcourse tests benchmarks grading hub deploy
 	$(VENV)/bin/lint-imports --no-logo --cache-dir artifacts/.import_linter_cache
 
 # Notebooks are committed without outputs (students run them; a diff shows only what changed).
@@ -80,7 +80,7 @@ lock:
 	rm -rf artifacts/lock-venv artifacts/student-lock-venv
 	$(PYTHON) -m venv artifacts/lock-venv
 	artifacts/lock-venv/bin/pip install --quiet torch==2.13.0
-	artifacts/lock-venv/bin/pip install --quiet -e '.[notebooks,dev,grading,datasets,book]'
+	artifacts/lock-venv/bin/pip install --quiet -e '.[notebooks,dev,grading,datasets,book,hub]'
 	artifacts/lock-venv/bin/$(FREEZE) > $(LOCK)
 	$(PYTHON) -m venv artifacts/student-lock-venv
 	artifacts/student-lock-venv/bin/pip install --quiet -c $(LOCK) torch==2.13.0 -e '.[notebooks,grading,datasets]'
@@ -134,3 +134,28 @@ reproduce: setup
 
 clean:
 	rm -rf $(VENV) artifacts .pytest_cache .ruff_cache
+
+# A lab room on one machine (hub/README.md): JupyterHub for the roster, each student their own OS
+# user (run as root: it creates the accounts), the student tree handed out by nbgitpuller links
+# (printed, one per notebook). HUB_URL is where it listens: 127.0.0.1 unless you choose a LAN
+# address (then give HUB_ARGS="--ssl-cert C --ssl-key K").
+HUB_URL ?= http://127.0.0.1:8000
+HUB_ROSTER ?= hub/roster.csv
+HUB_TREE ?= artifacts/student-tree
+HUB_DIR ?= /srv/ilcourse-hub
+HUB_HOMES ?= /home
+HUB_ARGS ?=
+.PHONY: hub collect
+hub: setup
+	@test -x hub/node_modules/.bin/configurable-http-proxy || (cd hub && npm ci --no-audit --no-fund)
+	@test -d "$(HUB_TREE)" || $(MAKE) student-repo DEST="$(HUB_TREE)"
+	$(PY) hub/hub.py start --roster "$(HUB_ROSTER)" --tree "$(HUB_TREE)" --url "$(HUB_URL)" \
+	  --state "$(HUB_DIR)/state" --public "$(HUB_DIR)" --homes "$(HUB_HOMES)" $(HUB_ARGS)
+
+# Each student's notebooks from their home into artifacts/submissions/<student>/ (what make grade
+# reads), graded as the unprivileged account ilgrader, feedback written back into each home, and
+# the per-exercise table (artifacts/grades/exercises.csv).
+collect: setup
+	$(PY) hub/collect.py --roster "$(HUB_ROSTER)" --out artifacts/submissions --grade \
+	  --autograders artifacts/autograder --grades artifacts/grades \
+	  --python "$(HUB_DIR)/env/bin/python" --timeout $(TIMEOUT) --memory-mb $(MEMORY_MB)

@@ -199,11 +199,14 @@ def grade_folder(submissions: Path, autograders: Path, out: Path, timeout: float
     columns = sorted({f"{r['assignment']}:{q}" for r in rows for q in r["questions"]})
     with open(out / "scores.csv", "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["submission", "assignment", "status", "score", "max_score", *columns])
+        writer.writerow(["student", "submission", "assignment", "status", "score", "max_score",
+                         *columns])
         for r in rows:
             per_question = [r["questions"].get(c.split(":", 1)[1], "") if c.startswith(
                 r["assignment"] + ":") else "" for c in columns]
-            writer.writerow([r["submission"], r["assignment"], r["status"], r["score"],
+            # One folder per student (make collect's layout): the student is the first folder.
+            student = r["submission"].split("/")[0] if "/" in r["submission"] else ""
+            writer.writerow([student, r["submission"], r["assignment"], r["status"], r["score"],
                              r["max_score"] if r["max_score"] is not None else "", *per_question])
     return rows
 
