@@ -39,7 +39,9 @@ release_py, grade_py, harness_py, sandbox_py = map(
 )
 
 # Small limits: the fixture's kernel (numpy) needs well under 1.5 GB of address space.
-MEMORY_MB, MAX_OUTPUT_MB = 1500, 4
+# 3000 MB: the kernel and torch's import need well over 1.5 GB of address space once the guard imports
+# the answer functions' modules (at 1500 the kernel dies and the submission hangs to the timeout).
+MEMORY_MB, MAX_OUTPUT_MB = 3000, 4
 
 RIGHT = {
     "discounted_return": "return float(np.sum(gamma ** np.arange(len(rewards)) * np.asarray(rewards, "

@@ -212,8 +212,11 @@ def test_colab_cell_clones_the_student_repository_and_installs_what_the_notebook
 
 
 def _dry_run(tree, target) -> str:
-    run = subprocess.run(["make", "-n", target], cwd=tree, capture_output=True, text=True,
-                         timeout=60)
+    # Without the parent make's variables: under `make test`, MAKELEVEL makes a child make print
+    # "Entering/Leaving directory" lines around its output.
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKELEVEL", "MAKEFLAGS", "MFLAGS")}
+    run = subprocess.run(["make", "--no-print-directory", "-n", target], cwd=tree, capture_output=True,
+                         text=True, timeout=60, env=env)
     assert run.returncode == 0, run.stderr
     return run.stdout
 
