@@ -39,7 +39,7 @@ import psutil
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "hub"))
-from kernel_client import Kernel, _request  # noqa: E402 - hub/ is not a package
+from kernel_client import Kernel, request  # noqa: E402 - hub/ is not a package
 
 OUT = ROOT / "benchmarks" / "results" / "hub_sizing.json"
 GiB = 2**30
@@ -71,7 +71,7 @@ class Server:
         deadline = time.time() + 120
         while True:
             try:
-                _request(f"{self.url}/api/status", self.token, timeout=5)
+                request(f"{self.url}/api/status", self.token, timeout=5)
                 return
             except (urllib.error.URLError, OSError):
                 if time.time() > deadline or self.proc.poll() is not None:

@@ -85,6 +85,20 @@ def unanswered(solution_source: str) -> str:
     return "\n".join(replace_solutions(get_source(cell), "python"))
 
 
+def solution_lines(cell_source: str) -> list[str]:
+    """The lines a solution cell holds between its ``# BEGIN/END SOLUTION`` markers, and those ending
+    in ``# SOLUTION`` (without the marker), stripped: what the student release must never show."""
+    lines, inside = [], False
+    for line in cell_source.splitlines():
+        if line.strip().startswith("# END SOLUTION"):
+            inside = False
+        if inside or line.rstrip().endswith("# SOLUTION"):
+            lines.append(line.split("# SOLUTION")[0].strip())
+        if line.strip().startswith("# BEGIN SOLUTION"):
+            inside = True
+    return lines
+
+
 def is_hidden(test_source: str) -> bool:
     """otter's rule: a test is hidden when its first line is a comment with the word 'hidden'."""
     first = test_source.split("\n", 1)[0]

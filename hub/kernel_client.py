@@ -14,7 +14,8 @@ import tornado.httpclient
 import tornado.websocket
 
 
-def _request(url, token, method="GET", body=None, timeout=60):
+def request(url, token, method="GET", body=None, timeout=60):
+    """One JSON call to a Jupyter/JupyterHub REST API with a token (None for an empty reply)."""
     data = json.dumps(body).encode() if body is not None else None
     req = urllib.request.Request(url, data=data, method=method,
                                  headers={"Authorization": f"token {token}",
@@ -30,7 +31,7 @@ class Kernel:
     def __init__(self, server: str, token: str, path: str):
         self.server, self.token = server, token
         # A session for the notebook, as JupyterLab opens one: the kernel starts in its folder.
-        session = _request(f"{server}/api/sessions", token, "POST",
+        session = request(f"{server}/api/sessions", token, "POST",
                           {"path": path, "type": "notebook", "name": Path(path).name,
                            "kernel": {"name": "python3"}})
         self.id, self.session = session["kernel"]["id"], session["id"]
@@ -72,4 +73,4 @@ class Kernel:
         return asyncio.run(go())
 
     def shutdown(self):
-        _request(f"{self.server}/api/sessions/{self.session}", self.token, "DELETE")
+        request(f"{self.server}/api/sessions/{self.session}", self.token, "DELETE")

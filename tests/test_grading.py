@@ -168,14 +168,7 @@ def test_release_finds_the_fixture_and_writes_student_notebook_and_autograder(re
 
 
 def _solution_lines(cell_source: str) -> list[str]:
-    lines, inside = [], False
-    for line in cell_source.splitlines():
-        if line.strip().startswith("# END SOLUTION"):
-            inside = False
-        if inside or line.rstrip().endswith("# SOLUTION"):
-            lines.append(line.split("# SOLUTION")[0].strip())
-        if line.strip().startswith("# BEGIN SOLUTION"):
-            inside = True
+    lines = harness_py.solution_lines(cell_source)
     return [line for line in lines if len(line) > 3 and not line.startswith("#")]
 
 

@@ -53,7 +53,7 @@ except ImportError:
     skip_or_fail("jupyterhub / nbgitpuller are not installed (pip install -r requirements/hub.txt)")
 
 import collect as collect_py  # noqa: E402 - hub/collect.py
-from kernel_client import Kernel  # noqa: E402 - hub/kernel_client.py
+from kernel_client import Kernel, request  # noqa: E402 - hub/kernel_client.py
 
 import hub as hub_py  # noqa: E402 - hub/hub.py
 
@@ -76,16 +76,6 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def request(url, token, method="GET", body=None, timeout=60):
-    data = json.dumps(body).encode() if body is not None else None
-    req = urllib.request.Request(url, data=data, method=method,
-                                 headers={"Authorization": f"token {token}",
-                                          "Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=timeout) as r:
-        text = r.read().decode()
-        return json.loads(text) if text.strip() else None
 
 
 def answered(student: dict, answers: dict, extra_cell=None) -> nbformat.NotebookNode:

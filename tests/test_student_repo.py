@@ -123,14 +123,7 @@ def _statements(source: str) -> list[str]:
 
 
 def _solution_lines(cell_source: str) -> list[str]:
-    lines, inside = [], False
-    for line in cell_source.splitlines():
-        if line.strip().startswith("# END SOLUTION"):
-            inside = False
-        if inside or line.rstrip().endswith("# SOLUTION"):
-            lines.append(line.split("# SOLUTION")[0].strip())
-        if line.strip().startswith("# BEGIN SOLUTION"):
-            inside = True
+    lines = harness_py.solution_lines(cell_source)
     # short or generic lines (`return x`, `)`) are no evidence of a leak
     return [line for line in lines if len(line) > 15 and not line.startswith(("#", "return "))]
 
