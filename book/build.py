@@ -6,7 +6,8 @@
 Steps, in order:
 
 1. Stage the sources in ``<out>/src``: ``book/_config.yml``, ``_toc.yml``, ``questions.md``, the
-   notebooks (copied with their modification times, so Sphinx re-reads only a changed one) and
+   notebooks (rewritten only when they changed, so Sphinx re-reads only a changed one; each
+   with its ``going-further`` cells folded, see ``book/core_path.py``) and
    ``intro.md``, the landing page, made from the README's notebook map (its table, each notebook
    name a link to its page).
 2. Vendor MathJax 3 into ``_vendor/mathjax`` (copied to the site's ``mathjax/``, where Sphinx's
@@ -36,6 +37,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BOOK = ROOT / "book"
+sys.path.insert(0, str(BOOK))
+import core_path  # noqa: E402 - book/ is not a package
+
 MATHJAX_VERSION = "3.2.2"
 MATHJAX_ENTRY = "es5/tex-mml-chtml.js"  # the file _config.yml's mathjax_path names, under mathjax/
 
@@ -56,6 +60,15 @@ def _copy_if_changed(src: Path, dst: Path) -> None:
 def _write_if_changed(path: Path, text: str) -> None:
     if not path.exists() or path.read_text(encoding="utf-8") != text:
         path.write_text(text, encoding="utf-8")
+
+
+def _stage_notebook(src: Path, dst: Path) -> None:
+    """The notebook as the site shows it: its going-further runs folded (``core_path``)."""
+    import nbformat
+
+    nb = core_path.render_for_site(nbformat.read(src, as_version=4))
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    _write_if_changed(dst, nbformat.writes(nb) + "\n")
 
 
 def landing_page(readme: str, notebooks: list[str]) -> str:
@@ -89,8 +102,8 @@ def stage(src: Path, notebook_dirs: list[Path]) -> list[str]:
     for old in (src / "notebooks").glob("*.ipynb"):  # a notebook removed from the course
         if old.stem not in stems:
             old.unlink()
-    for nb in notebooks:
-        _copy_if_changed(nb, src / "notebooks" / nb.name)
+    for nb in notebooks:  # each with its going-further part folded (book/core_path.py)
+        _stage_notebook(nb, src / "notebooks" / nb.name)
     _write_if_changed(src / "intro.md", landing_page((ROOT / "README.md").read_text(encoding="utf-8"), stems))
     return stems
 

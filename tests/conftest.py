@@ -31,7 +31,8 @@ IN_CI = os.environ.get("ILCOURSE_CI") == "1"
 
 # At the session's end nothing a test started still runs, and nothing was written outside
 # artifacts/ and temporary directories (tests/leftovers.py; ILCOURSE_LEFTOVERS=0 switches it off).
-pytest_plugins = ["leftovers"]
+# The browser tests share one Playwright fixture, `offline_browser` (tests/browser.py).
+pytest_plugins = ["leftovers", "browser"]
 
 INTEGRATION = {"test_lab.py", "test_browser.py", "test_book.py", "test_grading.py", "test_exercises.py"}
 

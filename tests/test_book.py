@@ -3,7 +3,7 @@
 A small fixture site is built with the real configuration (book/_config.yml, book/build.py) and
 execution OFF: its one notebook is made here with stored outputs (a figure, a 3D replay, maths),
 so no course notebook is executed. Headless Chromium then opens every page with its network cut
-(test_browser's trap proxy records whatever it tries to fetch) and we check: every page loads, no
+(tests/browser.py's trap proxy records whatever it tries to fetch) and we check: every page loads, no
 request leaves the machine, MathJax (served by the site) typesets the maths, the figure is there,
 and the replay's WebGL canvas is not blank (the learner is painted magenta, and magenta pixels
 must show). Without Chromium this skips, except in CI (ILCOURSE_CI=1), where it fails.
@@ -20,7 +20,8 @@ import matplotlib
 import nbformat
 import numpy as np
 import pytest
-from test_browser import FLAGS, _chromium, _magenta, _Trap
+from browser import FLAGS, Trap, chromium
+from test_browser import _magenta
 
 from ilcourse.envs.reacher import ReacherEnv
 from ilcourse.viz.meshcat import replay
@@ -60,7 +61,12 @@ def _fixture_notebook(folder: Path) -> Path:
         nbformat.v4.new_markdown_cell("## Maths and a figure\n\n"
                                       "The bound $J(\\pi) - J(\\pi^*) \\le T^2\\epsilon$."),
         figure_cell,
+        nbformat.v4.new_markdown_cell("### Going further: a folded detail\n\nFOLDED-PROSE behind a click."),
+        nbformat.v4.new_code_cell("folded_code = 1"),
+        nbformat.v4.new_markdown_cell("## After the fold"),
     ]
+    for cell in nb.cells[4:6]:
+        cell.metadata["tags"] = ["going-further"]
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "99_fixture.ipynb"
     nbformat.write(nb, path)
@@ -69,7 +75,7 @@ def _fixture_notebook(folder: Path) -> Path:
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
-    browser = _chromium()
+    browser = chromium()
     tmp = tmp_path_factory.mktemp("book")
     _fixture_notebook(tmp / "notebooks")
     done = subprocess.run(
@@ -100,18 +106,18 @@ def test_notebooks_execute_with_figures_captured(monkeypatch):
 
 def _open(browser, page: Path, tmp: Path, tag: str, *, screenshot: bool = False):
     """Load ``page`` offline; return (DOM after scripts ran, or the screenshot path) and its requests."""
-    trap = _Trap()
+    trap = Trap()
     out = tmp / f"{tag}.png"
     mode = [f"--screenshot={out}", "--window-size=1200,1400"] if screenshot else ["--dump-dom"]
     try:
         done = subprocess.run(
-            [browser, *[f for f in FLAGS if not f.startswith("--window-size")], *mode,
-             f"--user-data-dir={tmp / ('profile-' + tag)}", f"--proxy-server=http://127.0.0.1:{trap.port}",
+            [browser, *FLAGS, "--virtual-time-budget=5000", *mode,
+             f"--user-data-dir={tmp / ('profile-' + tag)}", trap.flag,
              page.as_uri()],
             capture_output=True, text=True, timeout=120, check=True,
         )
     finally:
-        trap.server.close()
+        trap.close()
     return (out if screenshot else done.stdout), trap.page_requests()
 
 
@@ -136,6 +142,13 @@ def test_maths_figure_and_landing_page(site):
     for src in images:
         file = (html / "notebooks" / src).resolve()
         assert file.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{src} is not a PNG"
+    # the going-further run: its heading in view, its prose in a closed dropdown, its code hidden
+    assert "Going further: a folded detail" in dom
+    fold = re.search(r"<details[^>]*>(.*?)</details>", dom, re.S)
+    assert fold and "FOLDED-PROSE" in fold.group(1), "the going-further prose is not folded"
+    assert "open" not in re.search(r"<details[^>]*>", dom).group(0), "the fold is open"
+    assert "folded_code" in dom and re.search(r"<details[^>]*hide[^>]*>|tag_hide-cell", dom), \
+        "the going-further code cell is not hidden"
     intro, _ = _open(browser, html / "intro.html", tmp, "intro")
     assert "notebooks/99_fixture.html" in intro or "The notebooks" in intro
     assert "question index" in intro

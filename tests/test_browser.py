@@ -7,87 +7,33 @@ requests), and the page must ask for nothing: it plays offline. Without Chromium
 skips, except in CI (ILCOURSE_CI=1), where it fails.
 """
 
-import re
-import shutil
-import socket
 import subprocess
-import threading
 
 import numpy as np
-from conftest import skip_or_fail
+from browser import FLAGS, Trap, chromium
 
 from ilcourse.envs.reacher import ReacherEnv
 from ilcourse.viz.meshcat import replay
 
 MAGENTA = (1.0, 0.0, 1.0)
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--enable-unsafe-swiftshader",
-    "--disable-background-networking",
-    "--no-first-run",
-    "--window-size=800,600",
-    "--virtual-time-budget=5000",
-]
-
-
-def _chromium() -> str:
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        path = shutil.which(name)
-        if path:
-            return path
-    skip_or_fail("headless Chromium not found (Debian: apt-get install -y chromium)")
-
-
-class _Trap:
-    """A fake HTTP proxy on 127.0.0.1: Chromium sends every http(s) request here, we note its
-    first line and hang up. So the browser is offline, and we see what it tried to fetch."""
-
-    def __init__(self):
-        self.server = socket.create_server(("127.0.0.1", 0))
-        self.port, self.requests = self.server.getsockname()[1], []
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    def _serve(self):
-        while True:
-            try:
-                conn, _ = self.server.accept()
-            except OSError:  # closed
-                return
-            with conn:
-                conn.settimeout(2)
-                try:
-                    line = conn.recv(4096).split(b"\r\n")[0].decode()
-                except OSError:
-                    continue
-                if line:  # Chromium pre-connects sockets it may never use: no bytes, no request
-                    self.requests.append(line)
-
-    def page_requests(self) -> list[str]:
-        """Requests except Chromium's own background ones (updates, accounts, dictionaries)."""
-        host = re.compile(r"^\S+ (https?://)?([^/:\s]+)")
-        own = (".google.com", ".googleapis.com", ".gvt1.com")
-        def background(request: str) -> bool:
-            match = host.match(request)
-            return match is not None and match.group(2).endswith(own)  # unparsed lines are kept
-
-        return [r for r in self.requests if not background(r)]
+# a fixed window, and a virtual-time budget so the screenshot waits for the WebGL frames
+SCREENSHOT = ["--window-size=800,600", "--virtual-time-budget=5000"]
 
 
 def _screenshot(browser: str, html_path, tmp_path, tag: str) -> tuple[np.ndarray, list]:
     """Load the page offline; return the screenshot's RGB pixels and the page's requests."""
     import matplotlib.image
 
-    png, trap = tmp_path / f"{tag}.png", _Trap()
+    png, trap = tmp_path / f"{tag}.png", Trap()
     try:
         subprocess.run(
             [
                 browser,
                 *FLAGS,
+                *SCREENSHOT,
                 f"--user-data-dir={tmp_path / ('profile-' + tag)}",
                 f"--screenshot={png}",
-                f"--proxy-server=http://127.0.0.1:{trap.port}",
+                trap.flag,
                 html_path.as_uri(),
             ],
             capture_output=True,
@@ -95,7 +41,7 @@ def _screenshot(browser: str, html_path, tmp_path, tag: str) -> tuple[np.ndarray
             check=True,
         )
     finally:
-        trap.server.close()
+        trap.close()
     pixels = (matplotlib.image.imread(png)[..., :3] * 255).astype(int)
     return pixels, trap.page_requests()
 
@@ -107,7 +53,7 @@ def _magenta(pixels: np.ndarray) -> np.ndarray:
 
 
 def test_exported_reacher_replay_shows_the_arm(tmp_path):
-    browser = _chromium()
+    browser = chromium()
     env = ReacherEnv(horizon=30)
     obs0, _ = env.reset(seed=0)
     obs = [obs0] + [env.step(np.array([0.3, 0.3]))[0] for _ in range(30)]
@@ -130,7 +76,7 @@ def test_exported_reacher_replay_shows_the_arm(tmp_path):
 
 def test_network_trap_sees_what_a_page_fetches(tmp_path):
     """The check above can fail: a page that loads an image and a script is caught."""
-    browser = _chromium()
+    browser = chromium()
     page = tmp_path / "online.html"
     page.write_text(
         '<img src="http://192.0.2.1/a.png"><script src="https://example.org/b.js"></script>'

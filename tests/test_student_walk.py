@@ -12,27 +12,20 @@ Without Chromium or Playwright this skips, except in CI (ILCOURSE_CI=1), where i
 """
 
 import importlib.util
-import os
 import re
-import shutil
-import signal
-import socket
 import subprocess
 import sys
 import time
-import urllib.request
-import uuid
 from pathlib import Path
 
 import nbformat
 import pytest
+from browser import jupyter_lab
 from conftest import load_grading_module, skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURES = ROOT / "tests" / "fixtures" / "grading"
 FIXTURE = FIXTURES / "grading_fixture.ipynb"
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 QUESTION = "squared_error"
 SIGNATURE = "def squared_error(pred, target):\n"
 WRONG = SIGNATURE + "    return float(((np.asarray(target) - np.asarray(pred)) ** 2).sum())\n"
@@ -41,22 +34,9 @@ RIGHT = SIGNATURE + "    return float(((np.asarray(target) - np.asarray(pred)) *
 pytestmark = pytest.mark.integration
 
 
-def _chromium() -> str:
-    path = shutil.which("chromium") or shutil.which("chromium-browser")
-    if path is None:
-        skip_or_fail("headless Chromium not found (Debian: apt-get install -y chromium)")
-    if importlib.util.find_spec("playwright") is None:
-        skip_or_fail("the Python package playwright is not installed (pip install playwright)")
+def _require_otter() -> None:
     if importlib.util.find_spec("otter") is None:
         skip_or_fail("otter-grader is not installed (pip install -e '.[grading]')")
-    # Debian's /usr/bin/chromium is a wrapper script that sets the browser's flags: use it
-    return "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else path
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -79,48 +59,12 @@ def student_notebook(tmp_path_factory):
 def lab(student_notebook, tmp_path_factory):
     """JupyterLab on 127.0.0.1 serving the student notebook; every file it writes in a temp dir."""
     home = tmp_path_factory.mktemp("jupyter-home")
-    settings = home / "settings" / "@jupyterlab" / "notebook-extension"
+    settings = home / "jupyterlab_settings_dir" / "@jupyterlab" / "notebook-extension"
     settings.mkdir(parents=True)
     # every cell in the page (no windowing), so that the test finds cells by their position
     (settings / "tracker.jupyterlab-settings").write_text('{"windowingMode": "none"}')
-    port, token = _free_port(), uuid.uuid4().hex
-    env = os.environ | {
-        "JUPYTER_CONFIG_DIR": str(home / "config"), "JUPYTER_RUNTIME_DIR": str(home / "runtime"),
-        "JUPYTERLAB_SETTINGS_DIR": str(home / "settings"),
-        "JUPYTERLAB_WORKSPACES_DIR": str(home / "workspaces"), "IPYTHONDIR": str(home / "ipython"),
-        "MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1",
-    }
-    command = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ServerApp.ip=127.0.0.1",
-               f"--ServerApp.port={port}", "--ServerApp.port_retries=0",
-               f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={student_notebook}",
-               "--LabApp.news_url=", "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate"]
-    if os.getuid() == 0:
-        command.append("--allow-root")
-    log = open(home / "lab.log", "w")  # noqa: SIM115 - closed below
-    proc = subprocess.Popen(command, cwd=student_notebook, env=env, stdout=log,
-                            stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}",
-                                            timeout=5) as response:
-                    if response.status == 200:
-                        break
-            except OSError:
-                assert proc.poll() is None, (home / "lab.log").read_text()[-3000:]
-                time.sleep(0.5)
-        else:
-            pytest.fail("JupyterLab did not start:\n" + (home / "lab.log").read_text()[-3000:])
-        yield f"http://127.0.0.1:{port}", token
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=30)
-        log.close()
+    with jupyter_lab(student_notebook, home) as (base, token):
+        yield base, token
 
 
 def _cell_index(nb_path: Path, predicate) -> int:
@@ -128,46 +72,40 @@ def _cell_index(nb_path: Path, predicate) -> int:
     return next(i for i, c in enumerate(nb.cells) if predicate(c))
 
 
-def test_a_student_types_a_wrong_answer_reads_the_failure_then_passes(student_notebook, lab):
-    from playwright.sync_api import sync_playwright
-
-    chromium = _chromium()
+def test_a_student_types_a_wrong_answer_reads_the_failure_then_passes(student_notebook, lab,
+                                                                     offline_browser):
+    _require_otter()
     base, token = lab
     nb_path = student_notebook / FIXTURE.name
     answer = _cell_index(nb_path, lambda c: c.source.startswith(SIGNATURE))
     check = _cell_index(nb_path, lambda c: f'grader.check("{QUESTION}")' in c.source)
     assert check == answer + 1  # the release puts the check right after the answer cell
 
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 2400})
-            page.set_default_timeout(120_000)
-            page.goto(f"{base}/lab/tree/{FIXTURE.name}?token={token}")
-            cells = page.locator(".jp-NotebookPanel .jp-Notebook .jp-Cell")
-            cells.nth(check).wait_for()
-            _wait_for_idle_kernel(page)
+    page = offline_browser.browser.new_page(viewport={"width": 1280, "height": 2400})
+    page.set_default_timeout(120_000)
+    page.goto(f"{base}/lab/tree/{FIXTURE.name}?token={token}")
+    cells = page.locator(".jp-NotebookPanel .jp-Notebook .jp-Cell")
+    cells.nth(check).wait_for()
+    _wait_for_idle_kernel(page)
 
-            # Run the whole notebook as it came: the unanswered exercise fails its check.
-            page.locator(".jp-NotebookPanel .jp-Notebook").click(position={"x": 5, "y": 5})
-            page.keyboard.press("Escape")
-            page.get_by_role("menuitem", name="Run", exact=True).click()
-            page.get_by_text("Run All Cells", exact=True).click()
-            unanswered = _output_of(page, cells.nth(check))
-            assert "squared_error" in unanswered and "passed" not in unanswered.lower(), unanswered
+    # Run the whole notebook as it came: the unanswered exercise fails its check.
+    page.locator(".jp-NotebookPanel .jp-Notebook").click(position={"x": 5, "y": 5})
+    page.keyboard.press("Escape")
+    page.get_by_role("menuitem", name="Run", exact=True).click()
+    page.get_by_text("Run All Cells", exact=True).click()
+    unanswered = _output_of(page, cells.nth(check))
+    assert "squared_error" in unanswered and "passed" not in unanswered.lower(), unanswered
 
-            # A wrong answer: the failure says what was expected, what was given, the idea.
-            _type_into(page, cells.nth(answer), WRONG)
-            failure = _run_answer_and_check(page, cells, answer, check)
-            assert "got 11 where 5.5 was expected" in failure, failure
-            assert "weighs the 2 samples equally" in failure, failure
+    # A wrong answer: the failure says what was expected, what was given, the idea.
+    _type_into(page, cells.nth(answer), WRONG)
+    failure = _run_answer_and_check(page, cells, answer, check)
+    assert "got 11 where 5.5 was expected" in failure, failure
+    assert "weighs the 2 samples equally" in failure, failure
 
-            # A right answer passes.
-            _type_into(page, cells.nth(answer), RIGHT)
-            success = _run_answer_and_check(page, cells, answer, check)
-            assert "passed" in success.lower() and "was expected" not in success, success
-        finally:
-            browser.close()
+    # A right answer passes.
+    _type_into(page, cells.nth(answer), RIGHT)
+    success = _run_answer_and_check(page, cells, answer, check)
+    assert "passed" in success.lower() and "was expected" not in success, success
 
 
 def _wait_for_idle_kernel(page) -> None:

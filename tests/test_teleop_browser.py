@@ -15,18 +15,13 @@ import io
 import os
 import re
 import shutil
-import signal
-import socket
 import subprocess
 import sys
-import threading
-import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import skip_or_fail
+from browser import jupyter_lab, private_dirs
 
 from ilcourse.data import load
 
@@ -34,79 +29,11 @@ pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT / "tests" / "fixtures" / "teleop" / "teleop_fixture.ipynb"
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--no-first-run"]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class _Trap:
-    """A fake HTTP proxy on 127.0.0.1 that notes the first line of every request and hangs up."""
-
-    def __init__(self):
-        self.server = socket.create_server(("127.0.0.1", 0))
-        self.port, self.requests = self.server.getsockname()[1], []
-        threading.Thread(target=self._serve, daemon=True).start()
-
-    def _serve(self):
-        while True:
-            try:
-                conn, _ = self.server.accept()
-            except OSError:
-                return
-            with conn:
-                conn.settimeout(2)
-                try:
-                    line = conn.recv(4096).split(b"\r\n")[0].decode()
-                except OSError:
-                    continue
-                if line:
-                    self.requests.append(line)
-
-    def page_requests(self) -> list[str]:
-        """Requests except Chromium's own background ones (accounts, updates), which the trap
-        blocks like any other but which no page asked for."""
-        own = (".google.com", ".googleapis.com", ".gvt1.com")
-        host = re.compile(r"^\S+ (https?://)?([^/:\s]+)")
-        return [r for r in self.requests
-                if not ((m := host.match(r)) and m.group(2).endswith(own))]
-
-
-def _private_dirs(base: Path) -> dict:
-    """Environment variables that keep a program's caches, settings and data under ``base``."""
-    return {name: str(base / name.lower()) for name in
-            ("XDG_CACHE_HOME", "XDG_CONFIG_HOME", "XDG_DATA_HOME", "MPLCONFIGDIR", "IPYTHONDIR",
-             "JUPYTER_RUNTIME_DIR", "JUPYTER_CONFIG_DIR")}
-
-
-@pytest.fixture
-def browser(tmp_path_factory):
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        skip_or_fail("playwright is not installed (pip install playwright; never `playwright install`)")
-    if not Path(CHROMIUM).exists():
-        skip_or_fail(f"no Chromium at {CHROMIUM} (Debian: apt-get install -y chromium)")
-    trap = _Trap()
-    with sync_playwright() as p:
-        env = {**os.environ, **_private_dirs(tmp_path_factory.mktemp("chromium-home"))}
-        b = p.chromium.launch(executable_path=CHROMIUM, env=env,
-                              args=[*FLAGS, f"--proxy-server=http://127.0.0.1:{trap.port}"])
-        try:
-            yield b, trap
-        finally:
-            b.close()
-    trap.server.close()
 
 
 def b_trap(browser) -> list[str]:
     """The requests for other hosts the pages made so far (the trap blocked them)."""
-    return browser[1].page_requests()
+    return browser.trap.page_requests()
 
 
 def _step(page, canvas, key: str, seq: int, down_up: bool = True):
@@ -185,47 +112,17 @@ def _check_takeover(page, canvas, out: Path, learner_action):
 
 @pytest.fixture
 def lab(tmp_path):
-    if shutil.which("jupyter", path=str(Path(sys.executable).parent)) is None:
-        skip_or_fail("jupyter is not installed in this environment")
     root, out, home = tmp_path / "root", tmp_path / "out", tmp_path / "jupyter"
     root.mkdir()
     shutil.copy(FIXTURE, root / FIXTURE.name)
-    port, token = _free_port(), os.urandom(16).hex()
-    log = (tmp_path / "jupyter.log").open("w")
-    env = {**os.environ, **_private_dirs(home), "ILCOURSE_TELEOP_DIR": str(out), "OMP_NUM_THREADS": "1"}
-    root_flag = ["--allow-root"] if hasattr(os, "geteuid") and os.geteuid() == 0 else []
-    proc = subprocess.Popen(
-        [str(Path(sys.executable).parent / "jupyter"), "lab", "--no-browser", f"--port={port}",
-         "--ServerApp.ip=127.0.0.1", "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}",
-         f"--ServerApp.root_dir={root}", f"--LabApp.workspaces_dir={home / 'workspaces'}",
-         f"--LabApp.user_settings_dir={home / 'settings'}", "--LabApp.expose_app_in_browser=True",
-         "--LabApp.news_url=None", "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
-         "--LabApp.extension_manager=readonly", *root_flag],
-        cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.time() + 120
-        while True:
-            try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/api/status?token={token}", timeout=5)
-                break
-            except OSError:
-                if time.time() > deadline or proc.poll() is not None:
-                    log_text = (tmp_path / "jupyter.log").read_text()[-3000:]
-                    pytest.fail("JupyterLab did not start:\n" + log_text)
-                time.sleep(0.5)
-        yield f"http://127.0.0.1:{port}/lab/tree/{FIXTURE.name}?token={token}", out
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=30)
-        log.close()
+    with jupyter_lab(root, home, env={"ILCOURSE_TELEOP_DIR": str(out)},
+                     args=("--LabApp.expose_app_in_browser=True",
+                           "--LabApp.extension_manager=readonly")) as (base, token):
+        yield f"{base}/lab/tree/{FIXTURE.name}?token={token}", out
 
 
-def test_widget_in_jupyterlab_records_the_keys_and_hands_over(browser, lab):
-    b, _ = browser
+def test_widget_in_jupyterlab_records_the_keys_and_hands_over(offline_browser, lab):
+    b = offline_browser.browser
     url, out = lab
     page = b.new_page(viewport={"width": 1200, "height": 1400})
     page.goto(url, timeout=120_000)
@@ -239,7 +136,7 @@ def test_widget_in_jupyterlab_records_the_keys_and_hands_over(browser, lab):
     canvases.nth(1).wait_for(timeout=120_000)
     _check_recording(page, canvases.nth(0), out / "record.npz")
     _check_takeover(page, canvases.nth(1), out / "hg.npz", lambda obs: np.array([0.0, 1.0]))
-    assert b_trap(browser) == [], "JupyterLab's page asked for something outside the machine"
+    assert b_trap(offline_browser) == [], "JupyterLab's page asked for something outside the machine"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,7 +150,7 @@ def _serve(tmp_path, *extra):
         [sys.executable, "-m", "ilcourse.viz.teleop_server", "steer", "--port", "0", "--clock", "key",
          "--episodes", "1", "--demos", str(tmp_path / "demos.npz"), *extra],
         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, **_private_dirs(tmp_path / "home"), "OMP_NUM_THREADS": "1"})
+        env={**os.environ, **private_dirs(tmp_path / "home"), "OMP_NUM_THREADS": "1"})
     lines = []
     for line in proc.stdout:  # blocks until the server prints its address (or exits)
         lines.append(line)
@@ -270,8 +167,8 @@ def _finish(proc) -> str:
     return out
 
 
-def test_teleop_server_records_then_clone_drives_and_hands_over(browser, tmp_path):
-    b, _ = browser
+def test_teleop_server_records_then_clone_drives_and_hands_over(offline_browser, tmp_path):
+    b = offline_browser.browser
     proc, url = _serve(tmp_path)
     try:
         page = b.new_page(viewport={"width": 800, "height": 800})
@@ -298,4 +195,4 @@ def test_teleop_server_records_then_clone_drives_and_hands_over(browser, tmp_pat
         _finish(proc)
     finally:
         proc.kill() if proc.poll() is None else None
-    assert b_trap(browser) == [], "the teleop page asked for something outside the machine"
+    assert b_trap(offline_browser) == [], "the teleop page asked for something outside the machine"
