@@ -30,7 +30,8 @@ def test_every_student_pin_is_the_full_locks_pin():
         assert tool not in student, f"{tool} is for tests, the site or instructors, not students"
 
 
-def _notebook_imports(path: Path) -> set:
+def notebook_imports(path: Path) -> set:
+    """The top-level modules a notebook imports (.ci/run imports them in the student venv)."""
     modules = set()
     for cell in json.loads(path.read_text(encoding="utf-8"))["cells"]:
         if cell["cell_type"] != "code":
@@ -55,7 +56,7 @@ def test_the_student_lock_covers_every_notebook_import():
     owners = importlib.metadata.packages_distributions()  # top-level module -> distributions
     missing = {}
     for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
-        for module in _notebook_imports(path):
+        for module in notebook_imports(path):
             if module in sys.stdlib_module_names or module in ("ilcourse", "google"):
                 continue  # the standard library, the package itself, Colab's own module
             dists = {re.sub(r"[-_.]+", "-", d).lower() for d in owners.get(module, [])}
