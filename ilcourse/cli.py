@@ -182,12 +182,13 @@ def main(argv=None) -> int:
     if args.list:
         print(list_demos())
         return 0
+    demo_parser: argparse.ArgumentParser = args.demo_parser
     if args.name is None:
-        args.demo_parser.error("choose a demo NAME, or --list")
+        demo_parser.error("choose a demo NAME, or --list")
     try:
         return run_demo(DEMOS[args.name], args)
     except argparse.ArgumentTypeError as err:  # a knob combination the type check could not see
-        args.demo_parser.error(str(err))
+        demo_parser.error(str(err))
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

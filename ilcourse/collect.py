@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -39,6 +39,7 @@ import numpy as np
 
 import ilcourse.envs  # noqa: F401  (registers the Gymnasium ids)
 from ilcourse.data import Trajectory, Transitions
+from ilcourse.envs import box_dim
 from ilcourse.envs.pushbox import PushBoxEnv
 from ilcourse.envs.reacher import ReacherEnv
 from ilcourse.experts import expert_for
@@ -112,7 +113,7 @@ class Task:
     env_id: str = REACHER
     env_kwargs: dict = field(default_factory=dict)
     expert_kwargs: dict = field(default_factory=dict)
-    region: object = None
+    region: Callable[[np.ndarray], bool] | None = None
     actuator_gain: float = 1.0
 
     def make_env(self) -> gym.Env:
@@ -153,7 +154,8 @@ def episode_seeds(task: Task, n: int, start: int = 0, max_scan: int = 1_000_000)
     if task.region is None:
         return np.arange(start, start + n)
     env = task.make_env()
-    seeds, s = [], int(start)
+    seeds: list[int] = []
+    s = int(start)
     while len(seeds) < n:
         if s - start >= max_scan:
             raise ValueError(f"task {task.name!r}: region {task.region} matched only {len(seeds)} "
@@ -194,10 +196,10 @@ def rollout_expert(task: Task, seeds: Sequence[int], noise_cov=0.0, noise_seed: 
     """
     env = task.make_env()
     pi_expert = expert_for(env, **task.expert_kwargs)
-    act_dim = env.action_space.shape[0]
+    act_dim = box_dim(env.action_space, "the action space")
     cov = check_noise_cov(noise_cov, act_dim)
     noisy = bool(np.any(cov != 0))
-    chol = np.linalg.cholesky(cov + 1e-12 * np.eye(act_dim)) if noisy else None
+    chol = np.linalg.cholesky(cov + 1e-12 * np.eye(act_dim)) if noisy else np.zeros((act_dim, act_dim))
     trajectories = []
     for s in seeds:
         rng = np.random.default_rng([int(noise_seed), int(s)])  # same episode, same noise

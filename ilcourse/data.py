@@ -19,6 +19,7 @@ import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -318,7 +319,7 @@ def save(path: str | os.PathLike, trajectories: Sequence[Trajectory]) -> Path:
         _jsonable(t.infos, f"trajectories[{i}].infos") if t.infos is not None else None
         for i, t in enumerate(trajectories)
     ]
-    arrays = {
+    arrays: dict[str, Any] = {  # Any: numpy's stub would read a bool among them as allow_pickle
         "format_version": np.asarray(FORMAT_VERSION),
         "lengths": np.asarray([len(t) for t in trajectories], dtype=np.int64),
         "obs": np.concatenate([t.obs for t in trajectories]),

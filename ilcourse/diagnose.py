@@ -98,15 +98,6 @@ def replay_deviation(make_env, trajectories, episode_seeds, scale, n_steps: int 
     return float(np.mean(replay_deviations(make_env, trajectories, episode_seeds, scale, n_steps)))
 
 
-def action_error(policy, pi_expert, states) -> np.ndarray:
-    """||clip(pi(s)) - pi_expert(s)||^2 for every row s of ``states`` (the per-step error epsilon
-    on the actions the motors execute: both are clipped to the action range [-1, 1])."""
-    states = np.asarray(states)
-    ours = np.clip(np.asarray(policy(states)), -1.0, 1.0)
-    theirs = np.clip(np.stack([pi_expert(s) for s in states]), -1.0, 1.0)
-    return ((ours - theirs) ** 2).sum(-1)
-
-
 @dataclass
 class Thresholds:
     """Name a cause when its statistic exceeds its threshold. Set BEFORE any deployment is seen,
@@ -124,6 +115,12 @@ class Thresholds:
     obs_far_fraction: float
     replay_deviation: float
     stranded_fraction: float
+
+
+def _replayed(reference: dict) -> tuple[list, list]:
+    """The (trajectories, episode seeds) a reference keeps for the open-loop replay."""
+    trajectories, seeds = reference["replay"]
+    return trajectories, seeds
 
 
 def reference_run(train_trajs, train_seeds, heldout_trajs) -> dict:
@@ -154,7 +151,7 @@ def episode_statistics(make_env, deploy_trajs, reference) -> dict:
     drift = drift_profile(deploy_trajs, train_obs, scale, far)
     return {
         "init_far": (init > far).astype(float),
-        "replay": replay_deviations(make_env, *reference["replay"], scale),
+        "replay": replay_deviations(make_env, *_replayed(reference), scale),
         "stranded": ((drift["first_departure"] >= 0) & ~drift["came_back"]).astype(float),
     }
 
@@ -398,7 +395,7 @@ def deployment_statistics(make_env, deploy_trajs, reference) -> dict:
     drift = drift_profile(deploy_trajs, train_obs, scale, far)
     return {
         "init_far": (init > reference["far_init"]).astype(float),
-        "replay": replay_deviations(make_env, *reference["replay"], scale),
+        "replay": replay_deviations(make_env, *_replayed(reference), scale),
         "onpath_error": np.asarray(reference["onpath_error"], dtype=float),
         "stranded": ((drift["first_departure"] >= 0) & ~drift["came_back"]).astype(float),
     }

@@ -254,7 +254,7 @@ def evaluate(
         for e in envs:
             e.close()
     return Episodes(success, returns, lengths, seeds,
-                    list(trajectories) if keep_trajectories else None)
+                    [t for t in trajectories if t is not None] if keep_trajectories else None)
 
 
 def evaluate_many(env, policies: Sequence, episode_seeds, **kwargs) -> tuple[np.ndarray, np.ndarray]:

@@ -380,7 +380,8 @@ def from_lerobot(root) -> tuple[list[Trajectory], list[str]]:
         infos_json = episodes["ilcourse/infos_json"][e].as_py()
         trajectories.append(Trajectory(
             obs=np.concatenate([obs[a:b], final[e:e + 1]]), acts=acts[a:b],
-            rews=rews[a:b].copy() if episodes["ilcourse/has_rewards"][e].as_py() else None,
+            rews=(rews[a:b].copy() if rews is not None and episodes["ilcourse/has_rewards"][e].as_py()
+                  else None),
             infos=_from_json(json.loads(infos_json)) if infos_json is not None else None,
             terminal=episodes["ilcourse/terminal"][e].as_py()))
         tasks.append(episodes["tasks"][e].as_py()[0])
@@ -590,7 +591,9 @@ def to_minari(root, dataset_id: str, trajectories: Sequence[Trajectory], *, env=
             rewards=list(t.rews) if t.rews is not None else [float("nan")] * T,
             terminations=[False] * (T - 1) + [t.terminal], truncations=[False] * (T - 1) + [not t.terminal],
             infos=infos))
-        meta = {"reset_info_recorded": reset_info is not None} if t.infos is not None else {}
+        meta: dict[str, object] = {}
+        if t.infos is not None:
+            meta["reset_info_recorded"] = reset_info is not None
         if tasks is not None:
             meta["task"] = tasks[i]
         episode_metadata.append(meta)

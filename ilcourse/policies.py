@@ -75,9 +75,9 @@ class MLPPolicy:
 
     # -- plumbing ------------------------------------------------------------------------
     def fit_normalizer(self, obs: np.ndarray) -> None:
-        obs = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
-        self.obs_mean = obs.mean(0)
-        self.obs_std = obs.std(0, unbiased=False).clamp_min(1e-6)
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32)).reshape(-1, self.obs_dim)
+        self.obs_mean = x.mean(0)
+        self.obs_std = x.std(0, unbiased=False).clamp_min(1e-6)
 
     def _obs_tensor(self, obs) -> tuple[torch.Tensor, bool]:
         arr = np.asarray(obs, dtype=np.float32)
@@ -101,6 +101,10 @@ class MLPPolicy:
     def copy(self):
         """An independent copy (DAgger warm-starts from the previous round's policy)."""
         return copy.deepcopy(self)
+
+    def act(self, obs, deterministic: bool = True):
+        """The action at ``obs`` (each subclass's own distribution)."""
+        raise NotImplementedError
 
     def __call__(self, obs, deterministic: bool = True):
         return self.act(obs, deterministic=deterministic)
@@ -154,8 +158,8 @@ class GaussianPolicy(MLPPolicy):
             a = dist.mean
         else:
             a = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self._generator)
-        a = a.numpy()
-        return a[0] if single else a
+        action = a.numpy()
+        return action[0] if single else action
 
 
 class GaussianMixturePolicy(MLPPolicy):
@@ -181,7 +185,9 @@ class GaussianMixturePolicy(MLPPolicy):
         # narrow: from identical starts all components learn the same average and the mixture
         # collapses onto the MSE solution it exists to avoid.
         with torch.no_grad():
-            bias = self.net[-1].bias
+            last = self.net[-1]
+            assert isinstance(last, nn.Linear)  # mlp() ends with its output layer
+            bias = last.bias
             bias[K : K + K * d] = torch.linspace(-1.0, 1.0, K).repeat_interleave(d) if K > 1 else 0.0
             bias[K + K * d :] = math.log(0.3)
 
@@ -241,6 +247,7 @@ class CategoricalPolicy(MLPPolicy):
         return self.one_hot(torch.as_tensor(s)), single
 
     def one_hot(self, states: torch.Tensor) -> torch.Tensor:
+        assert self.n_states is not None, "one_hot is for integer-state inputs (n_states given)"
         return nn.functional.one_hot(states.long(), self.n_states).float()
 
     def fit_normalizer(self, obs) -> None:
@@ -264,8 +271,8 @@ class CategoricalPolicy(MLPPolicy):
             a = dist.probs.argmax(-1)
         else:
             a = torch.multinomial(dist.probs, 1, generator=self._generator).reshape(-1)
-        a = a.numpy()
-        return int(a[0]) if single else a
+        action = a.numpy()
+        return int(action[0]) if single else action
 
 
 def gaussian_nll_fixed_sigma(mse: float, sigma: float, act_dim: int) -> float:
@@ -312,7 +319,8 @@ class MixtureChunkPolicy:
         self.reset()
 
     def reset(self) -> None:
-        self.plan, self.decisions = [], 0
+        self.plan: list[np.ndarray] = []
+        self.decisions = 0
 
     @torch.no_grad()
     def __call__(self, obs) -> np.ndarray:

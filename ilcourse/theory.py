@@ -1,4 +1,5 @@
-"""Exact quantities on tabular MDPs (no sampling): d_pi^t, J(pi), epsilon, TV, DP, the bounds, and
+"""Exact quantities on tabular MDPs (no sampling): d_pi^t, the occupancies rho_pi (step by step and
+discounted) and feature expectations, J(pi), epsilon, TV, DP, the bounds, and
 the exact analyses of imitation (the idealised learner ``imitate_with_error``, ``tabular_dagger``).
 
 A policy is an array: ``pi[s, a] = pi(a | s)`` (stationary, shape (S, A)) or ``pi[t, s, a]``
@@ -31,7 +32,7 @@ from ilcourse.envs.dp import (  # noqa: F401  (re-exported: theory is where note
     soft_optimal_policy,
 )
 from ilcourse.envs.tabular import TabularMDP
-from ilcourse.utils import beta_at, beta_schedule, check_positive_int, check_probability
+from ilcourse.utils import beta_at, beta_schedule, check_number, check_positive_int, check_probability
 
 
 def policy_table(mdp: TabularMDP, pi, horizon: int, name: str = "pi") -> np.ndarray:
@@ -107,13 +108,55 @@ def expected_return(mdp, pi, horizon: int | None = None, reward=None) -> float:
     return -expected_cost(mdp, pi, horizon, cost=-r)
 
 
+def policy_occupancy(mdp, pi, horizon: int | None = None) -> np.ndarray:
+    """The state-action occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s), shape (T, S, A): where pi
+    is, and what it does there, at each step (each rho_pi[t] sums to 1).
+
+    The one finite-horizon occupancy of the package: GAIL's normalised occupancy is its mean over t
+    (``tabular_gail.occupancy``), feature expectations its sum against the features
+    (``occupancy_features``); ``discounted_occupancy`` is the infinite-horizon discounted one.
+    """
+    mdp = _check_mdp(mdp)
+    T = _horizon(mdp, horizon)
+    pi = _policy(mdp, pi, T)
+    return state_distributions(mdp, pi, T)[:, :, None] * pi
+
+
+def occupancy_features(rho, phi) -> np.ndarray:
+    """mu = sum_{t, s, a} rho[t, s, a] phi(s, a), shape (k,): the feature expectations of an
+    occupancy rho (T, S, A), exact (``policy_occupancy``) or empirical (a demonstrations' counts),
+    for state features phi (S, k) or state-action features (S, A, k)."""
+    rho, phi = np.asarray(rho, dtype=float), np.asarray(phi, dtype=float)
+    if rho.ndim != 3 or phi.ndim not in (2, 3) or phi.shape[: phi.ndim - 1] != rho.shape[1 : phi.ndim]:
+        raise ValueError(f"rho must be (T, S, A) and phi (S, k) or (S, A, k) of the same S (and A), got "
+                         f"rho {rho.shape} and phi {phi.shape}")
+    if phi.ndim == 2:  # state features: the same phi(s) for every action
+        return np.einsum("tsa,sk->k", rho, phi)
+    return np.einsum("tsa,sak->k", rho, phi)
+
+
 def feature_expectations(mdp, pi, horizon: int | None = None) -> np.ndarray:
-    """mu(pi) = E[sum_t phi(s_t)] = sum_t d_pi^t @ features, shape (k,) (Ziebart et al. 2008).
+    """mu(pi) = E[sum_t phi(s_t)] = sum_t d_pi^t @ features, shape (k,) (Ziebart et al. 2008): the
+    ``occupancy_features`` of pi's occupancy with the state features ``mdp.features``.
 
     MaxEnt IRL matches these between the learner and the expert.
     """
     mdp = _check_mdp(mdp)
-    return state_distributions(mdp, pi, horizon).sum(axis=0) @ mdp.features
+    return occupancy_features(policy_occupancy(mdp, pi, horizon), mdp.features)
+
+
+def discounted_occupancy(mdp, pi, *, gamma: float = 0.9) -> np.ndarray:
+    """rho_pi(s, a, s') = (1 - gamma) sum_t gamma^t Pr(s_t = s, a_t = a, s_{t+1} = s'), shape (S, A, S),
+    a distribution (sums to 1), for a stationary pi (S, A): the infinite-horizon discounted occupancy
+    of AIRL's theory. The state part solves d = (1 - gamma) mu0 + gamma P_pi^T d exactly."""
+    mdp = _check_mdp(mdp)
+    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
+    pi = np.asarray(getattr(pi, "probs", pi), dtype=float)
+    if pi.shape != (mdp.n_states, mdp.n_actions):
+        raise ValueError(f"pi must have shape (S, A) = ({mdp.n_states}, {mdp.n_actions}), got {pi.shape}")
+    P_pi = np.einsum("sa,sap->sp", pi, mdp.P)
+    d = np.linalg.solve(np.eye(mdp.n_states) - gamma * P_pi.T, (1 - gamma) * mdp.mu0)
+    return d[:, None, None] * pi[:, :, None] * mdp.P
 
 
 def total_variation(p, q):
@@ -472,7 +515,7 @@ def tabular_dagger(mdp, pi_expert, epsilon: float, n_rounds: int = 5, beta="pure
     expert_table = np.asarray(getattr(pi_expert, "probs", pi_expert), dtype=float)
     known = np.zeros(mdp.n_states, dtype=bool)
     pi = None
-    history = {"round": [], "beta": [], "J": [], "known_states": [], "epsilon_learner": []}
+    history: dict[str, list] = {"round": [], "beta": [], "J": [], "known_states": [], "epsilon_learner": []}
     for n in range(1, n_rounds + 1):
         beta_n = beta_at(beta_fn, n)
         if pi is None and beta_n != 1.0:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes.util
+import dataclasses
 import math
 import os
 import random
@@ -14,6 +15,7 @@ import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -177,6 +179,37 @@ def check_finite_array(name: str, value, shape: tuple | None = None) -> np.ndarr
         text = np.array2string(arr, threshold=20)
         raise ValueError(f"{name} must be finite (no NaN or inf), got {text}")
     return arr
+
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+ConfigT = TypeVar("ConfigT", bound="DataclassInstance")
+
+
+def make_config(config_class: type[ConfigT], config: ConfigT | None, settings: dict, *, what: str,
+                elsewhere: str = "") -> ConfigT:
+    """An algorithm's hyperparameters: ``config`` (default ``config_class()``, a frozen dataclass)
+    with the keyword ``settings`` replacing its fields, validated by its ``__post_init__``.
+
+    TypeError when ``config`` is not a ``config_class`` or a setting is not one of its fields (the
+    message lists them; ``elsewhere`` says where other settings go, e.g. "(PPO's go in ppo_kwargs)").
+    """
+    if config is not None and not isinstance(config, config_class):
+        raise TypeError(f"config must be a {config_class.__name__} or None, got {_given(config)}")
+    names = [f.name for f in dataclasses.fields(config_class)]
+    unknown = sorted(set(settings) - set(names))
+    if unknown:
+        raise TypeError(f"unknown {what} setting {unknown[0]!r}: expected one of the fields of "
+                        f"{config_class.__name__} {names}" + (f" {elsewhere}" if elsewhere else ""))
+    return dataclasses.replace(config or config_class(), **settings)
+
+
+def check_hidden(name: str, hidden) -> tuple:
+    """Hidden layer widths as a tuple of ints >= 1 (a list or a tuple; () for no hidden layer)."""
+    if not isinstance(hidden, (tuple, list)):
+        raise TypeError(f"{name} must be a tuple of ints >= 1, got {_given(hidden)}")
+    return tuple(check_positive_int(f"{name}[{i}]", h) for i, h in enumerate(hidden))
 
 
 @contextlib.contextmanager

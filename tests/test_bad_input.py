@@ -11,7 +11,7 @@ import pytest
 
 from ilcourse import data as ildata
 from ilcourse import evaluation, seed_everything, theory, utils
-from ilcourse.algos import bayesian_irl, bc, dart, ensemble, gail, maxent_irl, ppo
+from ilcourse.algos import airl, bayesian_irl, bc, dart, ensemble, gail, maxent_irl, ppo
 from ilcourse.algos import dagger as dg
 from ilcourse.algos import hg_dagger as hg
 from ilcourse.data import Trajectory, Transitions, rollout
@@ -214,6 +214,44 @@ CASES = [
      ValueError, ["acts", "finite", "inf"]),
     ("bc: ce loss with float actions", lambda p: bc.train(_data(), loss="ce"), ValueError,
      ["acts", "int", "loss='ce'", "float"]),
+    # The configs of BC, DAgger, DART, the ensemble and the IRLs: a wrong value, a wrong type, a
+    # setting that is not theirs (named, with where it goes), a config of another algorithm.
+    ("BCConfig: patience 0", lambda p: bc.BCConfig(patience=0), ValueError, ["patience", ">= 1", "got 0"]),
+    ("BCConfig: hidden 64", lambda p: bc.BCConfig(hidden=64), TypeError, ["hidden", "tuple", "int (64)"]),
+    ("bc: an unknown setting", lambda p: bc.train(_data(), n_epoch=3), TypeError,
+     ["unknown BC setting", "'n_epoch'", "n_epochs"]),
+    ("DAggerConfig: eval_episodes -1", lambda p: dg.DAggerConfig(eval_episodes=-1), ValueError,
+     ["eval_episodes", ">= 0", "got -1"]),
+    ("DAggerConfig: bc_kwargs a list", lambda p: dg.DAggerConfig(bc_kwargs=[("n_epochs", 5)]), TypeError,
+     ["bc_kwargs", "dict", "got list"]),
+    ("dagger: a BC setting", lambda p: dg.dagger(SteerEnv(), _zero_policy, n_epochs=5), TypeError,
+     ["unknown DAgger setting", "'n_epochs'", "bc_kwargs"]),
+    ("DARTConfig: 2.5 rounds", lambda p: dart.DARTConfig(n_rounds=2.5), TypeError,
+     ["n_rounds", ">= 1", "float (2.5)"]),
+    ("DARTConfig: alpha -1", lambda p: dart.DARTConfig(alpha=-1.0), ValueError,
+     ["alpha", ">= 0", "got -1.0"]),
+    ("dart: an unknown setting", lambda p: dart.dart(None, n_round=2), TypeError,
+     ["unknown DART setting", "'n_round'", "n_rounds"]),
+    ("EnsembleConfig: a snapshot after the last step",
+     lambda p: ensemble.EnsembleConfig(n_steps=10, snapshots=(20,)), ValueError,
+     ["snapshots", "n_steps=10", "got (20,)"]),
+    ("ensemble: 2.5 steps", lambda p: ensemble.train(_data(), n_members=2, n_steps=2.5), TypeError,
+     ["n_steps", ">= 1", "float (2.5)"]),
+    ("MaxEntConfig: tol 0", lambda p: maxent_irl.MaxEntConfig(tol=0.0), ValueError,
+     ["tol", "> 0", "got 0.0"]),
+    ("maxent: an unknown setting",
+     lambda p: maxent_irl.maxent_irl(mdp, expert_policy=_uniform(mdp), n_iter=5), TypeError,
+     ["unknown MaxEnt IRL setting", "'n_iter'", "n_iters"]),
+    ("BayesianIRLConfig: burn_in -1", lambda p: bayesian_irl.BayesianIRLConfig(burn_in=-1), ValueError,
+     ["burn_in", ">= 0", "got -1"]),
+    ("BayesianIRLConfig: shift_prob 'a'", lambda p: bayesian_irl.BayesianIRLConfig(shift_prob="a"), TypeError,
+     ["shift_prob", "[0, 1]", "str ('a')"]),
+    ("bayesian: another algorithm's config",
+     lambda p: bayesian_irl.bayesian_irl(mdp, _demos(mdp), maxent_irl.MaxEntConfig()), TypeError,
+     ["config", "BayesianIRLConfig", "MaxEntConfig"]),
+    ("AIRLConfig: gamma 1", lambda p: airl.AIRLConfig(gamma=1.0), ValueError, ["gamma", "< 1", "got 1.0"]),
+    ("airl: an unknown setting", lambda p: airl.tabular_airl(mdp, _uniform(mdp)[0], n_iteration=3), TypeError,
+     ["unknown AIRL setting", "'n_iteration'", "n_iterations"]),
     ("ppo: negative clip_coef", lambda p: ppo.train(SteerEnv, clip_coef=-0.1, total_steps=64, n_envs=2,
                                                          n_steps=32), ValueError,
      ["clip_coef", "got -0.1"]),

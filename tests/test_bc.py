@@ -65,6 +65,18 @@ def test_bc_is_deterministic_given_seed():
     np.testing.assert_array_equal(p1(D.obs[:5]), p2(D.obs[:5]))
 
 
+def test_a_config_and_keyword_settings_train_the_same_policy():
+    D, _ = linear_expert_data(n=300)
+    by_keywords = bc.train(D, n_epochs=4, lr=3e-3, batch_size=64, seed=2)
+    by_config = bc.train(D, bc.BCConfig(n_epochs=4, lr=3e-3, batch_size=64), seed=2)
+    overridden = bc.train(D, bc.BCConfig(n_epochs=9, lr=3e-3), batch_size=64, n_epochs=4, seed=2)
+    for policy, history in (by_config, overridden):
+        assert history["train_loss"] == by_keywords[1]["train_loss"]
+        np.testing.assert_array_equal(policy(D.obs[:5]), by_keywords[0](D.obs[:5]))
+    with pytest.raises(TypeError, match="config must be a BCConfig or None, got dict"):
+        bc.train(D, {"n_epochs": 4})
+
+
 def test_bc_early_stopping_stops_and_warm_start_continues():
     D, _ = linear_expert_data(n=200, noise=1.0)
     _, history = bc.train(D, n_epochs=500, patience=3, lr=1e-2, seed=0)

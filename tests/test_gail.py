@@ -25,8 +25,12 @@ def occupancies():
 
 
 def test_occupancies_are_distributions(occupancies):
-    _, rho_expert, rho_policy = occupancies
+    mdp, rho_expert, rho_policy = occupancies
     assert abs(rho_expert.sum() - 1) < 1e-12 and abs(rho_policy.sum() - 1) < 1e-12
+    # (1/T) sum_t d^t(s) pi(a | s), from the state distributions alone
+    pi = optimal_expert(mdp).probs
+    d = theory.state_distributions(mdp, pi)
+    np.testing.assert_allclose(rho_expert, d.mean(axis=0)[:, None] * pi, atol=1e-14)
 
 
 def test_discriminator_trained_on_exact_occupancies_reaches_d_star(occupancies):

@@ -37,6 +37,7 @@ def test_backward_pass_is_the_soft_optimal_policy_and_forward_pass_the_state_dis
         rho = maxent_irl.forward_pass(P, mdp.mu0, pi)
         assert np.allclose(rho.sum(axis=(1, 2)), 1.0, atol=1e-12)  # a distribution at every step
         assert np.max(np.abs(rho.sum(axis=2) - theory.state_distributions(mdp, pi_dp))) < 1e-12
+        assert np.max(np.abs(rho - theory.policy_occupancy(mdp, pi_dp))) < 1e-12  # the theory's occupancy
         assert np.allclose(maxent_irl.feature_expectations(rho, irl_common.check_features(mdp)),
                            theory.feature_expectations(mdp, pi_dp), atol=1e-12)
 

@@ -71,6 +71,50 @@ def test_distributions_cost_and_features_match_enumeration(seed, time_dependent)
                                np.einsum("n,ntk->k", p, mdp.features[states]), atol=1e-12)
 
 
+@pytest.mark.parametrize("time_dependent", [False, True])
+def test_policy_occupancy_matches_enumeration_and_a_monte_carlo_count(time_dependent):
+    mdp, pi = random_mdp(3), random_policy(13, time_dependent)
+    rho = th.policy_occupancy(mdp, pi, T)
+    states, actions, p = trajectories(mdp, pi, T)
+    rho_brute = np.zeros((T, S, A))
+    for t in range(T):
+        np.add.at(rho_brute[t], (states[:, t], actions[:, t]), p)
+    np.testing.assert_allclose(rho, rho_brute, atol=1e-12)
+    # An independent sampler: N rollouts counted; each cell is a mean of N Bernoulli draws, so its
+    # standard error is at most 0.5 / sqrt(N) and 5 of them bound the error of all T S A cells.
+    n = 20_000
+    rng = np.random.default_rng(0)
+    table = pi if pi.ndim == 3 else np.broadcast_to(pi, (T, S, A))
+    s = rng.choice(S, size=n, p=mdp.mu0)
+    counts = np.zeros((T, S, A))
+    for t in range(T):
+        a = (rng.random((n, 1)) > np.cumsum(table[t, s], axis=1)).sum(axis=1)
+        np.add.at(counts[t], (s, a), 1.0 / n)
+        s = (rng.random((n, 1)) > np.cumsum(mdp.P[s, a], axis=1)).sum(axis=1)
+    assert np.max(np.abs(rho - counts)) < 5 * 0.5 / np.sqrt(n)
+    # the feature expectations are the occupancy's, for state and for state-action features
+    np.testing.assert_allclose(th.occupancy_features(rho, mdp.features),
+                               th.state_distributions(mdp, pi, T).sum(0) @ mdp.features, atol=1e-12)
+    phi_sa = np.random.default_rng(1).normal(size=(S, A, 2))
+    np.testing.assert_allclose(th.occupancy_features(rho, phi_sa),
+                               np.einsum("n,ntk->k", p, phi_sa[states, actions]), atol=1e-12)
+    with pytest.raises(ValueError, match="rho must be"):
+        th.occupancy_features(rho, np.ones((S + 1, 2)))
+
+
+def test_discounted_occupancy_is_the_discounted_sum_of_the_step_occupancies():
+    mdp, pi, gamma = random_mdp(4), random_policy(14, False), 0.8
+    rho = th.discounted_occupancy(mdp, pi, gamma=gamma)
+    assert rho.shape == (S, A, S) and rho.sum() == pytest.approx(1.0, abs=1e-12)
+    # (1 - gamma) sum_t gamma^t rho_t(s, a) P(s' | s, a), truncated where gamma^t < 1e-15
+    horizon = 160
+    steps = th.policy_occupancy(mdp, pi, horizon)
+    series = (1 - gamma) * np.einsum("t,tsa,sap->sap", gamma ** np.arange(horizon), steps, mdp.P)
+    np.testing.assert_allclose(rho, series, atol=1e-13)
+    with pytest.raises(ValueError, match="gamma"):
+        th.discounted_occupancy(mdp, pi, gamma=1.0)
+
+
 @pytest.mark.parametrize("under", ["expert", "learner"])
 def test_per_step_error_matches_enumeration(under):
     mdp, pi = random_mdp(2), random_policy(3, time_dependent=True)

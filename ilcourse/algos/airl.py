@@ -54,18 +54,20 @@ learning", ICLR.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 import torch
 from torch.nn import functional as F
 
 from ilcourse.envs.dp import check_mdp
-from ilcourse.utils import check_number, check_positive_int
+from ilcourse.theory import discounted_occupancy  # rho_pi(s, a, s'), the theory's occupancy
+from ilcourse.utils import check_number, check_positive, check_positive_int, make_config
 
 # ---------------------------------------------------------------------------------------------
-# Discounted soft value iteration and discounted occupancies (the theory's setting)
+# Discounted soft value iteration (the theory's setting; its occupancy is theory.discounted_occupancy)
 # ---------------------------------------------------------------------------------------------
-
-
 
 
 def _reward_sa(mdp, reward) -> np.ndarray:
@@ -106,19 +108,6 @@ def soft_value_iteration(mdp, reward, *, gamma: float = 0.9, tol: float = 1e-12,
             break
     Q = r + gamma * mdp.P @ V
     return np.exp(Q - V[:, None]), Q, V
-
-
-def discounted_occupancy(mdp, pi, *, gamma: float = 0.9) -> np.ndarray:
-    """rho_pi(s, a, s') = (1 - gamma) sum_t gamma^t Pr(s_t = s, a_t = a, s_{t+1} = s'), shape (S, A, S),
-    a distribution (sums to 1). The state part solves d = (1 - gamma) mu0 + gamma P_pi^T d exactly."""
-    mdp = check_mdp(mdp)
-    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
-    pi = np.asarray(getattr(pi, "probs", pi), dtype=float)
-    if pi.shape != (mdp.n_states, mdp.n_actions):
-        raise ValueError(f"pi must have shape (S, A) = ({mdp.n_states}, {mdp.n_actions}), got {pi.shape}")
-    P_pi = np.einsum("sa,sap->sp", pi, mdp.P)
-    d = np.linalg.solve(np.eye(mdp.n_states) - gamma * P_pi.T, (1 - gamma) * mdp.mu0)
-    return d[:, None, None] * pi[:, :, None] * mdp.P
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,8 +162,28 @@ def fit_airl_discriminator(rho_expert, rho_policy, pi, *, gamma: float = 0.9, g=
     return g.detach().numpy(), h.detach().numpy(), loss
 
 
-def tabular_airl(mdp, pi_expert, *, gamma: float = 0.9, n_iterations: int = 300, lr: float = 0.1,
-                 disc_steps: int = 20, seed: int = 0):
+@dataclass(frozen=True)
+class AIRLConfig:
+    """Tabular AIRL's settings; ``__post_init__`` checks them once, so ``tabular_airl`` below reads
+    as its pseudocode. ``tabular_airl(mdp, pi_e, n_iterations=150)`` builds one for you."""
+
+    gamma: float = 0.9
+    """The discount of the theory's infinite-horizon model, in [0, 1)."""
+    n_iterations: int = 300
+    """Alternations of (1) the discriminator's fit and (2) one policy step."""
+    lr: float = 0.1
+    """Adam's step size for the policy's softmax logits, > 0."""
+    disc_steps: int = 20
+    """L-BFGS iterations of each discriminator fit (warm-started)."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "gamma", check_number("gamma", self.gamma, 0.0, 1.0, high_open=True))
+        check_positive_int("n_iterations", self.n_iterations)
+        check_positive("lr", self.lr)
+        check_positive_int("disc_steps", self.disc_steps)
+
+
+def tabular_airl(mdp, pi_expert, config: AIRLConfig | None = None, *, seed: int = 0, **settings):
     """Exact tabular AIRL: alternate (1) the discriminator g, h fitted (L-BFGS, warm-started) to the
     exact discounted occupancies of the expert and of pi, and (2) one Adam step of the policy's
     softmax logits along the EXACT discounted policy gradient of its AIRL reward
@@ -189,15 +198,17 @@ def tabular_airl(mdp, pi_expert, *, gamma: float = 0.9, n_iterations: int = 300,
     even damped, stalls at a fixed point with the occupancies still apart; we measured TV 0.08.)
 
     ``pi_expert`` (S, A): the model is a soft-optimal expert (full support where it goes), e.g.
-    ``soft_value_iteration(mdp, beta * r, gamma=gamma)[0]``. ``seed`` draws the policy's start
-    (a small random perturbation of uniform).
+    ``soft_value_iteration(mdp, beta * r, gamma=gamma)[0]``. ``config``, ``settings``: an
+    ``AIRLConfig`` (gamma, n_iterations, lr, disc_steps), with any of its fields given as keywords
+    replacing the config's. ``seed`` draws the policy's start (a small random perturbation of uniform).
 
     Returns ``(g, pi, history)``: the state-only reward g (S,), the final policy (S, A) and
     per-iteration ``disc_loss`` and ``tv`` (total variation between the policy's and the expert's
     discounted state-action occupancies), and the final shaping table ``h`` in ``history["h"]``.
     """
+    cfg = make_config(AIRLConfig, config, settings, what="AIRL")
+    gamma, disc_steps = cfg.gamma, cfg.disc_steps
     mdp = check_mdp(mdp)
-    gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
     S, A = mdp.n_states, mdp.n_actions
     pe = np.asarray(getattr(pi_expert, "probs", pi_expert), dtype=float)
     if pe.shape != (S, A):
@@ -205,10 +216,10 @@ def tabular_airl(mdp, pi_expert, *, gamma: float = 0.9, n_iterations: int = 300,
     rho_e = discounted_occupancy(mdp, pe, gamma=gamma)
     rng = np.random.default_rng(seed)
     theta = torch.as_tensor(0.01 * rng.standard_normal((S, A)))
-    opt = torch.optim.Adam([theta], lr=lr)
+    opt = torch.optim.Adam([theta], lr=cfg.lr)
     g = h = None
-    history = {"disc_loss": [], "tv": []}
-    for _ in range(check_positive_int("n_iterations", n_iterations)):
+    history: dict[str, Any] = {"disc_loss": [], "tv": []}
+    for _ in range(cfg.n_iterations):
         pi = torch.softmax(theta, dim=1).numpy()
         rho_pi = discounted_occupancy(mdp, pi, gamma=gamma)
         history["tv"].append(0.5 * float(np.abs(rho_pi.sum(2) - rho_e.sum(2)).sum()))

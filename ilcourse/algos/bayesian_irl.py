@@ -79,6 +79,9 @@ References:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 from scipy.special import logsumexp, ndtri
 from scipy.stats import rankdata
@@ -94,6 +97,7 @@ from ilcourse.utils import (
     check_positive,
     check_positive_int,
     check_probability,
+    make_config,
 )
 
 PRIORS = ("gaussian", "uniform")
@@ -159,44 +163,58 @@ def log_prior(theta, prior: str, prior_scale: float) -> float:
     return 0.0 if np.all(np.abs(theta) <= prior_scale) else -np.inf
 
 
-def bayesian_irl(
-    mdp,
-    demonstrations,
-    *,
-    features=None,
-    horizon: int | None = None,
-    temperature: float = 1.0,
-    prior: str = "gaussian",
-    prior_scale: float = 1.0,
-    n_samples: int = 2000,
-    burn_in: int = 1000,
-    step_size: float = 0.1,
-    coordinate_prob: float = 0.5,
-    shift_prob: float = 0.1,
-    adapt: bool = True,
-    theta_init=None,
-    seed: int = 0,
-    verbose: bool = False,
-):
+@dataclass(frozen=True)
+class BayesianIRLConfig:
+    """Bayesian IRL's model and sampler settings; ``__post_init__`` checks them once, so
+    ``bayesian_irl`` below reads as its pseudocode. ``bayesian_irl(mdp, demos, n_samples=500)``
+    builds one for you."""
+
+    temperature: float = 1.0
+    """The expert's Boltzmann temperature in the likelihood, > 0."""
+    prior: str = "gaussian"
+    """``'gaussian'`` (N(0, prior_scale^2 I)) or ``'uniform'`` ([-prior_scale, prior_scale]^k)."""
+    prior_scale: float = 1.0
+    """The prior's scale, > 0."""
+    n_samples: int = 2000
+    """Recorded steps of the chain ..."""
+    burn_in: int = 1000
+    """... after this many discarded ones (>= 0)."""
+    step_size: float = 0.1
+    """The joint proposal's standard deviation per coordinate (adapted during burn-in towards 30%
+    acceptance when ``adapt``; fixed afterwards, so the chain stays valid)."""
+    coordinate_prob: float = 0.5
+    """The probability of a one-coordinate proposal instead (its steps start at ``prior_scale`` and
+    adapt towards 44% acceptance per coordinate during burn-in)."""
+    shift_prob: float = 0.1
+    """The probability of a move along the constant-reward direction u (phi . u = 1), its step
+    starting at ``prior_scale`` and adapting towards 44%; ignored (no such move) when no theta makes
+    the reward constant. ``coordinate_prob + shift_prob <= 1`` when it is used."""
+    adapt: bool = True
+    """Adapt the step sizes during burn-in."""
+
+    def __post_init__(self):
+        for name in ("temperature", "prior_scale", "step_size"):
+            object.__setattr__(self, name, check_positive(name, getattr(self, name)))
+        for name in ("coordinate_prob", "shift_prob"):
+            object.__setattr__(self, name, check_probability(name, getattr(self, name)))
+        check_choice("prior", self.prior, PRIORS)
+        object.__setattr__(self, "n_samples", check_positive_int("n_samples", self.n_samples))
+        object.__setattr__(self, "burn_in", check_int("burn_in", self.burn_in, low=0))
+
+
+def bayesian_irl(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, features=None,
+                 horizon: int | None = None, theta_init=None, seed: int = 0, verbose: bool = False,
+                 **settings):
     """Sample the posterior over linear rewards by random-walk Metropolis-Hastings.
 
     Args:
         mdp: a ``TabularMDP`` (its P and mu0 are known; its cost is NOT used).
         demonstrations: a list of ``Trajectory`` with T actions, or ``(states (N, T), actions (N, T))``.
+        config, settings: a ``BayesianIRLConfig`` (the likelihood's temperature, the prior, the
+            sampler), with any of its fields given as keywords replacing the config's.
         features: phi, (S, k) or (S, A, k); default ``mdp.features`` (``np.eye(S)``: one reward
             per state, the setting of Ramachandran & Amir).
         horizon: T (default ``mdp.horizon``).
-        temperature: the expert's Boltzmann temperature (> 0) in the likelihood.
-        prior: ``'gaussian'`` (N(0, prior_scale^2 I)) or ``'uniform'`` ([-prior_scale, prior_scale]^k).
-        prior_scale: > 0.
-        n_samples, burn_in: recorded steps after ``burn_in`` discarded ones.
-        step_size: the joint proposal's standard deviation per coordinate (adapted during burn-in
-            towards 30% acceptance when ``adapt``; fixed afterwards, so the chain stays valid).
-        coordinate_prob: the probability of a one-coordinate proposal instead (its steps start at
-            ``prior_scale`` and adapt towards 44% acceptance per coordinate during burn-in).
-        shift_prob: the probability of a move along the constant-reward direction u (phi . u = 1),
-            its step starting at ``prior_scale`` and adapting towards 44%; ignored (no such move)
-            when no theta makes the reward constant. ``coordinate_prob + shift_prob <= 1`` when it is used.
         theta_init: (k,) start (default 0).
         seed: the proposals' and acceptances' random numbers.
 
@@ -209,23 +227,18 @@ def bayesian_irl(
             ``reward_mean`` and ``reward_std`` (per state (S,) or (S, A), over the samples) and
             ``n_solves`` (inner DP solves: one per proposal inside the prior's support, + the start).
     """
+    cfg = make_config(BayesianIRLConfig, config, settings, what="Bayesian IRL")
+    temperature, prior, prior_scale, step_size = cfg.temperature, cfg.prior, cfg.prior_scale, cfg.step_size
+    n_samples, burn_in, coordinate_prob = cfg.n_samples, cfg.burn_in, cfg.coordinate_prob
     mdp = check_mdp(mdp)
     T = check_horizon(horizon, default=mdp.horizon)
     state_features = features is None or np.ndim(features) == 2
     phi = check_features(mdp, features)
     k = phi.shape[2]
-    temperature = check_positive("temperature", temperature)
-    prior_scale = check_positive("prior_scale", prior_scale)
-    step_size = check_positive("step_size", step_size)
-    coordinate_prob = check_probability("coordinate_prob", coordinate_prob)
-    shift_prob = check_probability("shift_prob", shift_prob)
     shift = _constant_direction(phi)  # unit u with phi . u constant, or None
-    if shift is None:
-        shift_prob = 0.0
+    shift_prob = 0.0 if shift is None else cfg.shift_prob
     if coordinate_prob + shift_prob > 1:
         raise ValueError(f"coordinate_prob + shift_prob must be <= 1, got {coordinate_prob} + {shift_prob}")
-    prior = check_choice("prior", prior, PRIORS)
-    n_samples, burn_in = check_positive_int("n_samples", n_samples), check_int("burn_in", burn_in, low=0)
     theta = np.zeros(k) if theta_init is None else check_finite_array("theta_init", theta_init, (k,)).copy()
     counts = _demo_counts(mdp, demonstrations, T)  # how often the demonstrations took a in s at t
 
@@ -243,7 +256,7 @@ def bayesian_irl(
     logp = log_posterior(theta)
     if not np.isfinite(logp):
         raise ValueError(f"theta_init must lie inside the prior's support, got {theta.tolist()}")
-    history = {"theta": [], "log_posterior": [], "accepted": []}
+    history: dict[str, Any] = {"theta": [], "log_posterior": [], "accepted": []}
     n_accepted = 0
     coord_step = np.full(k, prior_scale)  # one step size per coordinate
     coord_tries = np.zeros(k)
@@ -266,7 +279,7 @@ def bayesian_irl(
         if accept:
             theta, logp = proposal, logp_new
         if i < burn_in:
-            if adapt:  # Robbins-Monro on log(step): up when accepting too often, down otherwise
+            if cfg.adapt:  # Robbins-Monro on log(step): up when accepting too often, down otherwise
                 if one_coordinate:
                     coord_tries[j] += 1
                     coord_step[j] *= np.exp((float(accept) - 0.44) / np.sqrt(coord_tries[j]))
@@ -350,7 +363,7 @@ def _ess(x) -> float:
     var_plus = within * (n - 1) / n + (x.mean(axis=1).var(ddof=1) if m > 1 else 0.0)
     rho = 1.0 - (within - acov.mean(axis=0)) / var_plus  # rho_0 = 1 up to rounding
     rho[0] = 1.0
-    pair_sums = []
+    pair_sums: list[np.ndarray] = []
     for t in range(0, n - 1, 2):
         p = rho[t] + rho[t + 1]
         if p < 0:
@@ -390,14 +403,16 @@ def mcse_std(draws):
     return _per_parameter(one, draws)
 
 
-def bayesian_irl_chains(mdp, demonstrations, *, n_chains: int = 4, init_scale: float = 2.0, seed: int = 0,
-                        theta_init=None, **kwargs):
+def bayesian_irl_chains(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, n_chains: int = 4,
+                        init_scale: float = 2.0, features=None, horizon: int | None = None, seed: int = 0,
+                        theta_init=None, verbose: bool = False, **settings):
     """``bayesian_irl`` run as ``n_chains`` independent chains, pooled, with their diagnostics.
 
     Chain c has its own random numbers (seed c of ``np.random.SeedSequence(seed)``) and its own start,
     drawn from the prior widened by ``init_scale`` (N(0, (init_scale prior_scale)^2 I) for the Gaussian
     prior; uniform in the box for the uniform prior), so that chains which do not mix show it as R-hat
-    > 1. Other keyword arguments go to ``bayesian_irl`` (the same for every chain).
+    > 1. ``config``, ``settings``, ``features`` and ``horizon`` are ``bayesian_irl``'s (the same for
+    every chain).
 
     Returns:
         reward: the posterior mean reward over ALL chains' draws, (S,) or (S, A).
@@ -408,29 +423,28 @@ def bayesian_irl_chains(mdp, demonstrations, *, n_chains: int = 4, init_scale: f
     """
     if theta_init is not None:
         raise ValueError("theta_init is drawn per chain by bayesian_irl_chains; use init_scale")
+    cfg = make_config(BayesianIRLConfig, config, settings, what="Bayesian IRL")
     mdp = check_mdp(mdp)
     n_chains = check_int("n_chains", n_chains, low=2)
     init_scale = check_positive("init_scale", init_scale)
-    prior = check_choice("prior", kwargs.get("prior", "gaussian"), PRIORS)
-    prior_scale = check_positive("prior_scale", kwargs.get("prior_scale", 1.0))
-    features = kwargs.get("features")
     k = check_features(mdp, features).shape[2]
     children = np.random.SeedSequence(check_int("seed", seed, low=0)).spawn(n_chains)
     runs, starts = [], []
     for child in children:
         chain_seed = int(child.generate_state(1)[0])
         start_rng = np.random.default_rng(child.spawn(1)[0])
-        if prior == "gaussian":
-            start = init_scale * prior_scale * start_rng.standard_normal(k)
+        if cfg.prior == "gaussian":
+            start = init_scale * cfg.prior_scale * start_rng.standard_normal(k)
         else:
-            start = prior_scale * start_rng.uniform(-1.0, 1.0, k)
+            start = cfg.prior_scale * start_rng.uniform(-1.0, 1.0, k)
         starts.append(start)
-        runs.append(bayesian_irl(mdp, demonstrations, theta_init=start, seed=chain_seed, **kwargs)[2])
+        runs.append(bayesian_irl(mdp, demonstrations, cfg, features=features, horizon=horizon,
+                                 theta_init=start, seed=chain_seed, verbose=verbose)[2])
     chains = np.stack([np.array(run["theta"]) for run in runs])  # (n_chains, n_samples, k)
     phi = check_features(mdp, features)
     rewards = np.einsum("sak,nk->nsa", phi, chains.reshape(-1, k))
     mean, std = rewards.mean(axis=0), rewards.std(axis=0)
-    T = check_horizon(kwargs.get("horizon"), default=mdp.horizon)
+    T = check_horizon(horizon, default=mdp.horizon)
     pi, _ = optimal_policy(mdp, T, cost=-mean)
     state_features = features is None or np.ndim(features) == 2
     history = dict(chains=chains, rhat=split_rhat(chains), ess_bulk=ess_bulk(chains), starts=np.array(starts),

@@ -23,6 +23,9 @@ Pseudocode (the function below follows it line by line)::
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -34,7 +37,15 @@ from ilcourse.policies import (
     GaussianMixturePolicy,
     GaussianPolicy,
 )
-from ilcourse.utils import check_choice, check_fraction, check_number, check_positive, check_positive_int
+from ilcourse.utils import (
+    check_choice,
+    check_fraction,
+    check_hidden,
+    check_number,
+    check_positive,
+    check_positive_int,
+    make_config,
+)
 
 LOSSES = ("mse", "nll", "ce", "gmm")
 
@@ -62,21 +73,58 @@ def make_policy(transitions: Transitions, loss: str, hidden=(64, 64), seed: int 
     return cls(obs.shape[1], acts.shape[1], hidden, seed)
 
 
-def _check_args(transitions, loss, n_epochs, n_steps, batch_size, lr, weight_decay, val_fraction,
-                patience):
+@dataclass(frozen=True)
+class BCConfig:
+    """BC's hyperparameters; ``__post_init__`` checks them once, so ``train`` below reads as the
+    pseudocode. ``train(data, n_epochs=50)`` builds one for you."""
+
+    loss: str = "mse"
+    """One of ``LOSSES`` (module docstring): the loss, and with it the policy class."""
+    hidden: tuple = (64, 64)
+    """Hidden layer sizes of a new policy."""
+    n_epochs: int = 200
+    """Passes over D_train at most (early stopping may end sooner)."""
+    batch_size: int = 256
+    """Pairs per minibatch."""
+    lr: float = 1e-3
+    """Adam's step size, > 0."""
+    weight_decay: float = 0.0
+    """L2 regularisation, AdamW-style decoupled, >= 0."""
+    val_fraction: float = 0.1
+    """Share of D held out to choose when to stop, in [0, 1) (0 disables early stopping and keeps
+    the last epoch)."""
+    patience: int = 20
+    """Stop after this many epochs without a better validation loss."""
+    n_components: int = 2
+    """Mixture components of the ``"gmm"`` loss. A mixture's validation loss is noisy and it
+    separates its modes late: on multimodal data give it more epochs, ``val_fraction=0`` and a few
+    more components than the modes you expect (notebook 02b uses 5 components and 1,000 gradient
+    steps on PushBox)."""
+    n_steps: int | None = None
+    """A fixed budget of gradient steps (minibatches) instead of ``n_epochs``: training runs whole
+    epochs and stops after exactly ``n_steps`` steps (early stopping still applies if
+    ``val_fraction > 0``). Use it to compare datasets of different sizes at equal optimisation
+    effort, and to give each DAgger round the same cost."""
+
+    def __post_init__(self):
+        check_choice("loss", self.loss, LOSSES)
+        object.__setattr__(self, "hidden", check_hidden("hidden", self.hidden))
+        for name in ("n_epochs", "batch_size", "patience", "n_components"):
+            check_positive_int(name, getattr(self, name))
+        if self.n_steps is not None:
+            check_positive_int("n_steps", self.n_steps)
+        check_positive("lr", self.lr)
+        check_number("weight_decay", self.weight_decay, 0.0)
+        check_fraction("val_fraction", self.val_fraction)
+
+
+def _check_data(transitions, loss: str) -> None:
+    """The checks that need the data: D is non-empty ``Transitions``, finite, of the loss's kind."""
     if not isinstance(transitions, Transitions):
         raise TypeError(f"transitions must be ilcourse.data.Transitions, got "
                         f"{type(transitions).__name__}")
     if len(transitions) == 0:
         raise ValueError("transitions must hold at least one (s, a) pair, got 0")
-    check_choice("loss", loss, LOSSES)
-    for name, value in [("n_epochs", n_epochs), ("batch_size", batch_size), ("patience", patience)]:
-        check_positive_int(name, value)
-    if n_steps is not None:
-        check_positive_int("n_steps", n_steps)
-    check_positive("lr", lr)
-    check_number("weight_decay", weight_decay, 0.0)
-    check_fraction("val_fraction", val_fraction)
     for name, arr in [("transitions.obs", transitions.obs), ("transitions.acts", transitions.acts)]:
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite: found NaN or inf in the demonstrations")
@@ -97,48 +145,31 @@ def _tensors(policy, data: Transitions):
 
 def train(
     transitions: Transitions,
-    loss: str = "mse",
+    config: BCConfig | None = None,
+    *,
     policy=None,
-    hidden=(64, 64),
-    n_epochs: int = 200,
-    batch_size: int = 256,
-    lr: float = 1e-3,
-    weight_decay: float = 0.0,
-    val_fraction: float = 0.1,
-    patience: int = 20,
     n_actions: int | None = None,
     n_states: int | None = None,
-    n_components: int = 2,
-    n_steps: int | None = None,
     fit_normalizer: bool | None = None,
     seed: int = 0,
     verbose: bool = False,
+    **settings,
 ):
     """Fit pi_theta to the demonstrations by minimising L_BC with minibatch Adam.
 
     Args:
         transitions: D, the (s, a) pairs (obs (N, obs_dim) or integer states (N,); acts
-            (N, act_dim) for ``mse``/``nll``, integer actions (N,) for ``ce``).
-        loss: ``"mse"``, ``"nll"``, ``"ce"`` or ``"gmm"`` (see the module docstring);
-            ``n_components`` sets the number of mixture components for ``"gmm"``. A mixture's
-            validation loss is noisy and it separates its modes late: on multimodal data give it
-            more epochs, ``val_fraction=0`` (no early stopping) and a few more components than
-            the modes you expect (notebook 02b uses 5 components and 1,000 gradient steps on PushBox).
+            (N, act_dim) for ``mse``/``nll``/``gmm``, integer actions (N,) for ``ce``).
+        config, settings: the hyperparameters, a ``BCConfig``, with any of its fields given as
+            keywords replacing the config's (``train(data, loss="nll", n_epochs=50)``).
         policy: a policy to keep training (DAgger's warm start); by default a new one of
             the class the loss trains, with ``hidden`` layer sizes.
-        n_epochs, batch_size, lr, weight_decay: the optimiser's settings (Adam; weight decay
-            is L2 regularisation, AdamW-style decoupled).
-        n_steps: a fixed budget of gradient steps (minibatches) instead of ``n_epochs``: training
-            runs whole epochs and stops after exactly ``n_steps`` steps (early stopping still
-            applies if ``val_fraction > 0``). Use it to compare datasets of different sizes at
-            equal optimisation effort, and to give each DAgger round the same cost.
+        n_actions, n_states: the sizes of a new ``"ce"`` policy (default: from the data; integer
+            states need ``n_states``).
         fit_normalizer: fit the policy's observation normaliser (mean and std) on the training
             data. ``None`` (default): only for a new policy, so a warm start keeps the scaling
             its weights were fitted to (refitting it would silently change the inputs under the
             weights). ``True`` refits it anyway, ``False`` never fits it.
-        val_fraction: share of D held out to choose when to stop (0 disables early stopping
-            and keeps the last epoch).
-        patience: stop after this many epochs without a better validation loss.
         seed: the split, the minibatch order and the initial weights.
 
     Returns:
@@ -146,13 +177,14 @@ def train(
         per-epoch lists ``epoch``, ``train_loss``, ``val_loss`` plus ``best_epoch`` and
         ``n_steps`` (the gradient steps taken).
     """
-    _check_args(transitions, loss, n_epochs, n_steps, batch_size, lr, weight_decay, val_fraction,
-                patience)
+    cfg = make_config(BCConfig, config, settings, what="BC")
+    _check_data(transitions, cfg.loss)
+    batch_size, n_steps = cfg.batch_size, cfg.n_steps  # the loop's most used settings
     torch.manual_seed(seed)
     new_policy = policy is None
     if new_policy:
-        policy = make_policy(transitions, loss, hidden, seed, n_actions, n_states, n_components)
-    train_set, val_set = transitions.split(val_fraction, seed=seed)
+        policy = make_policy(transitions, cfg.loss, cfg.hidden, seed, n_actions, n_states, cfg.n_components)
+    train_set, val_set = transitions.split(cfg.val_fraction, seed=seed)
     if len(train_set) == 0:
         train_set, val_set = transitions, transitions[[]]
     if new_policy if fit_normalizer is None else fit_normalizer:
@@ -160,11 +192,12 @@ def train(
     obs_train, acts_train = _tensors(policy, train_set)
     obs_val, acts_val = _tensors(policy, val_set)
 
-    optimizer = torch.optim.AdamW(policy.parameters(), lr=lr, weight_decay=weight_decay)
+    optimizer = torch.optim.AdamW(policy.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     rng = torch.Generator().manual_seed(seed)
-    history = {"epoch": [], "train_loss": [], "val_loss": [], "best_epoch": 0, "n_steps": 0}
+    history: dict[str, Any] = {"epoch": [], "train_loss": [], "val_loss": [], "best_epoch": 0, "n_steps": 0}
     best_val, best_state, bad_epochs = float("inf"), None, 0
     steps_per_epoch = -(-len(obs_train) // batch_size)
+    n_epochs = cfg.n_epochs
     if n_steps is not None:  # a budget of gradient steps: enough epochs, the last one cut short
         n_epochs = -(-n_steps // steps_per_epoch)
 
@@ -198,7 +231,7 @@ def train(
             best_state = [p.detach().clone() for p in policy.parameters()]
         else:
             bad_epochs += 1
-            if bad_epochs >= patience:
+            if bad_epochs >= cfg.patience:
                 break
 
     if best_state is not None:  # restore the best validation epoch's weights

@@ -81,8 +81,8 @@ class ChunkedPolicy:
 
     def reset(self) -> None:
         self.t = 0
-        self.plan = []                          # open loop: the actions left of the current chunk
-        self.chunks = deque(maxlen=self.k)      # ensembling: (time queried, chunk (k, act_dim))
+        self.plan: list[np.ndarray] = []        # open loop: the actions left of the current chunk
+        self.chunks: deque[tuple[int, np.ndarray]] = deque(maxlen=self.k)  # ensembling: (time queried, chunk)
 
     def __call__(self, obs) -> np.ndarray:
         if self.mode == "open":

@@ -22,6 +22,9 @@ here (the history's per-round ``success`` shows how the iterates compare; notebo
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -39,6 +42,7 @@ from ilcourse.utils import (  # noqa: F401 (the beta schedules, shared with theo
     constant_beta,
     exponential_beta,
     linear_beta,
+    make_config,
     pure_beta,
 )
 
@@ -73,36 +77,71 @@ class MixturePolicy:
         return actions[0] if single else np.asarray(actions)
 
 
-def label_with_expert(trajectories: list[Trajectory], pi_expert) -> Transitions:
-    """D_n = {(s_t, pi_expert(s_t))} for every state s_t at which an action was taken."""
+def label_with_expert(trajectories: Sequence[Trajectory] | None, pi_expert) -> Transitions:
+    """D_n = {(s_t, pi_expert(s_t))} for every state s_t at which an action was taken (of the
+    trajectories an evaluation kept: ``evaluate(..., keep_trajectories=True).trajectories``)."""
+    if trajectories is None:
+        raise ValueError("trajectories must be the episodes to label, got None (evaluate them with "
+                         "keep_trajectories=True)")
     obs = np.concatenate([t.obs[: len(t)] for t in trajectories])
     return Transitions(obs, np.asarray([pi_expert(s) for s in obs]))
 
 
-def dagger(env, pi_expert, *, n_rounds: int = 8, episodes_per_round: int = 5, beta="pure",
-           initial_data: Transitions | None = None, collect_max_steps: int | None = None,
-           bc_kwargs: dict | None = None, warm_start: bool = False, eval_episodes: int = 20,
-           eval_seed: int = 10_000, seed: int = 0, verbose: bool = False):
+@dataclass(frozen=True)
+class DAggerConfig:
+    """DAgger's settings (BC's own are ``bc_kwargs``/``bc.BCConfig``); ``__post_init__`` checks
+    them once, so ``dagger`` below reads as the pseudocode. ``dagger(env, pi_expert, n_rounds=4)``
+    builds one for you."""
+
+    n_rounds: int = 8
+    """N, the rounds of collection and retraining."""
+    episodes_per_round: int = 5
+    """Episodes of pi_mix per round (every visited state is labelled)."""
+    beta: object = "pure"
+    """The mixing schedule: a callable ``n -> beta_n``, a number in [0, 1] or a name
+    (``ilcourse.utils.beta_schedule``): ``"pure"`` (1, 0, 0, ...), ``"linear"``, ``"exponential"``
+    (0.5^(n-1)), ``"constant"`` (0.5)."""
+    collect_max_steps: int | None = None
+    """Cut each COLLECTION episode after this many steps (None: the env's own horizon), to spend
+    labels where the learner first drifts. Evaluation runs in full."""
+    bc_kwargs: dict | None = None
+    """Passed to ``bc.train`` in every round. Fast: ``dict(n_steps=500, val_fraction=0.0)`` with
+    ``warm_start=True``, a fixed budget per round. On the Reacher from 20 demonstrations, 18 rounds
+    of 10 episodes (20,000 labels) it reached 0.960 [0.907, 0.983] success over 5 seeds x 100
+    held-out episodes in 11-14 CPU seconds a seed on one core (``python benchmarks/bench_dagger.py
+    --seeds``). It is not the default: callers that set ``bc_kwargs`` but not ``warm_start``
+    (notebook 07b) retrain from scratch every round."""
+    warm_start: bool = False
+    """Start each round's training from the previous round's weights (and its observation
+    normaliser, fitted once on the first data) instead of from scratch."""
+    eval_episodes: int = 20
+    """After each round, evaluate pi_{n+1} (``ilcourse.evaluation``) on this many episodes (0: no
+    evaluation) ..."""
+    eval_seed: int = 10_000
+    """... seeded eval_seed, eval_seed + 1, ... (the same every round)."""
+
+    def __post_init__(self):
+        check_positive_int("n_rounds", self.n_rounds)
+        check_positive_int("episodes_per_round", self.episodes_per_round)
+        beta_schedule(self.beta, self.n_rounds)  # a known name, a number in [0, 1] or a callable
+        if self.collect_max_steps is not None:
+            check_positive_int("collect_max_steps", self.collect_max_steps)
+        if self.bc_kwargs is not None and not isinstance(self.bc_kwargs, dict):
+            raise TypeError(f"bc_kwargs must be a dict of bc.train's settings or None, got "
+                            f"{type(self.bc_kwargs).__name__}")
+        check_int("eval_episodes", self.eval_episodes, low=0)
+        check_int("eval_seed", self.eval_seed)
+
+
+def dagger(env, pi_expert, config: DAggerConfig | None = None, *, initial_data: Transitions | None = None,
+           seed: int = 0, verbose: bool = False, **settings):
     """DAgger: train on the learner's own states, labelled by ``pi_expert`` (pseudocode above).
 
     Args:
         env: a Gymnasium env (or id); pi_expert: callable obs -> action, queryable at any state.
-        n_rounds: N rounds; episodes_per_round: episodes of pi_mix per round (every state labelled).
-        beta: a schedule ``n -> beta_n``, a number in [0, 1] or a name (``ilcourse.utils.beta_schedule``):
-            ``"pure"`` (1, 0, 0, ...), ``"linear"``, ``"exponential"`` (0.5^(n-1)), ``"constant"`` (0.5).
+        config, settings: a ``DAggerConfig`` (rounds, episodes, beta, BC's settings, evaluation),
+            with any of its fields given as keywords replacing the config's.
         initial_data: expert demonstrations to start D with (optional).
-        collect_max_steps: cut each COLLECTION episode after this many steps (None: the env's own
-            horizon), to spend labels where the learner first drifts. Evaluation runs in full.
-        bc_kwargs: passed to ``bc.train`` in every round. Fast: ``dict(n_steps=500, val_fraction=0.0)``
-            with ``warm_start=True``, a fixed budget per round. On the Reacher from 20 demonstrations,
-            18 rounds of 10 episodes (20,000 labels) it reached 0.960 [0.907, 0.983] success over 5
-            seeds x 100 held-out episodes in 11-14 CPU seconds a seed on one core
-            (``python benchmarks/bench_dagger.py --seeds``). It is not the default: callers that set
-            ``bc_kwargs`` but not ``warm_start`` (notebook 07b) retrain from scratch every round.
-        warm_start: start each round's training from the previous round's weights (and its
-            observation normaliser, fitted once on the first data) instead of from scratch.
-        eval_episodes, eval_seed: after each round, evaluate pi_{n+1} (``ilcourse.evaluation``) on
-            episodes seeded eval_seed, eval_seed + 1, ... (the same every round; 0: no evaluation).
         seed: the initial weights, minibatch order, coins and collection episodes. verbose: a bar.
 
     Returns:
@@ -111,19 +150,16 @@ def dagger(env, pi_expert, *, n_rounds: int = 8, episodes_per_round: int = 5, be
         training so far, not evaluation), and with evaluation ``success``, ``return`` and ``shift``
         (energy distance of the learner's states to D's, ``ilcourse.stats``); ``history["data"]``: D.
     """
-    n_rounds = check_positive_int("n_rounds", n_rounds)
-    episodes_per_round = check_positive_int("episodes_per_round", episodes_per_round)
-    eval_episodes = check_int("eval_episodes", eval_episodes, low=0)
-    if collect_max_steps is not None:
-        collect_max_steps = check_positive_int("collect_max_steps", collect_max_steps)
-    beta_fn = beta_schedule(beta, n_rounds)
-    bc_kwargs = {"seed": seed, **(bc_kwargs or {})}
+    cfg = make_config(DAggerConfig, config, settings, what="DAgger", elsewhere="(BC's go in bc_kwargs)")
+    n_rounds, episodes_per_round = cfg.n_rounds, cfg.episodes_per_round
+    beta_fn = beta_schedule(cfg.beta, n_rounds)
+    bc_kwargs = {"seed": seed, **(cfg.bc_kwargs or {})}
 
     data, clock = initial_data, time.perf_counter()  # clock: collection and training, not evaluation
     # pi_1: trained on the demonstrations if there are any; otherwise round 1 must be the expert's
     policy = bc.train(data, **bc_kwargs)[0] if data is not None else None
-    history = {k: [] for k in ("round", "beta", "labels", "new_labels", "train_loss", "seconds",
-                               "success", "return", "shift")}
+    keys = ("round", "beta", "labels", "new_labels", "train_loss", "seconds", "success", "return", "shift")
+    history: dict[str, Any] = {k: [] for k in keys}
     for n in (bar := tqdm(range(1, n_rounds + 1), desc="dagger", disable=not verbose)):
         beta_n = beta_at(beta_fn, n)
         if policy is None and beta_n != 1.0:
@@ -132,12 +168,12 @@ def dagger(env, pi_expert, *, n_rounds: int = 8, episodes_per_round: int = 5, be
         pi_mix = MixturePolicy(pi_expert, policy, beta_n, seed=seed + n)
         first = seed + 1000 * n  # collection episodes: seeds first, first + 1, ...
         trajs = evaluation.evaluate(env, pi_mix, range(first, first + episodes_per_round),
-                                    max_steps=collect_max_steps, keep_trajectories=True).trajectories
+                                    max_steps=cfg.collect_max_steps, keep_trajectories=True).trajectories
         # ... label every state it visited with the expert, and aggregate: D <- D U D_n ...
         new_data = label_with_expert(trajs, pi_expert)
         data = new_data if data is None else data + new_data
         # ... and retrain pi_{n+1} on all of D
-        start = policy.copy() if (warm_start and policy is not None) else None
+        start = policy.copy() if (cfg.warm_start and policy is not None) else None
         policy, fit = bc.train(data, policy=start, **bc_kwargs)
         history["round"].append(n)
         history["beta"].append(beta_n)
@@ -145,8 +181,8 @@ def dagger(env, pi_expert, *, n_rounds: int = 8, episodes_per_round: int = 5, be
         history["new_labels"].append(len(new_data))
         history["train_loss"].append(fit["train_loss"][fit["best_epoch"] - 1])
         history["seconds"].append(time.perf_counter() - clock)
-        if eval_episodes:
-            episodes = range(eval_seed, eval_seed + eval_episodes)
+        if cfg.eval_episodes:
+            episodes = range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)
             success = record_evaluation(history, env, policy, data, episodes, seed)
             bar.set_postfix(labels=len(data), success=success)
             clock += time.perf_counter() - clock - history["seconds"][-1]  # evaluation is not counted

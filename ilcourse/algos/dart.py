@@ -37,12 +37,15 @@ demonstrating as usual), only a way to add noise to the demonstrator's commands.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
 from ilcourse.algos import bc
 from ilcourse.collect import Task, check_noise_cov, collect
 from ilcourse.data import Transitions
+from ilcourse.envs import box_dim
+from ilcourse.utils import check_finite_array, check_number, check_positive_int, make_config
 
 
 def noise_covariance(learner_actions, expert_actions, alpha: float = 1.0) -> np.ndarray:
@@ -53,8 +56,7 @@ def noise_covariance(learner_actions, expert_actions, alpha: float = 1.0) -> np.
     if learner_actions.shape != expert_actions.shape or learner_actions.ndim != 2:
         raise ValueError("learner_actions and expert_actions must both have shape (N, act_dim), got "
                          f"{learner_actions.shape} and {expert_actions.shape}")
-    if not (isinstance(alpha, (int, float)) and alpha >= 0):
-        raise ValueError(f"alpha must be a number >= 0, got {alpha!r}")
+    alpha = check_number("alpha", alpha, 0.0)
     error = learner_actions - expert_actions
     return alpha * error.T @ error / len(error)
 
@@ -64,24 +66,42 @@ def _default_fit(data: Transitions, seed: int):
     return policy
 
 
-def dart(
-    task: Task,
-    n_rounds: int = 3,
-    episodes_per_round: int = 30,
-    initial_noise=0.0,
-    alpha: float = 1.0,
-    fit=None,
-    seed: int = 0,
-    verbose: bool = False,
-):
+@dataclass(frozen=True)
+class DARTConfig:
+    """DART's settings; ``__post_init__`` checks them once, so ``dart`` below reads as the
+    pseudocode. ``dart(task, n_rounds=2)`` builds one for you."""
+
+    n_rounds: int = 3
+    """Collection rounds; round 1 uses ``initial_noise``, later ones the estimate."""
+    episodes_per_round: int = 30
+    """Expert episodes per round (every step of each is one label; a fifth, at least one, is held
+    out to estimate the learner's error)."""
+    initial_noise: object = 0.0
+    """Sigma_1, a scalar >= 0 (times the identity) or a PSD (act_dim, act_dim) matrix."""
+    alpha: float = 1.0
+    """A multiplier >= 0 on the estimated covariance (1 = the learner's measured error)."""
+
+    def __post_init__(self):
+        check_positive_int("n_rounds", self.n_rounds)
+        check_positive_int("episodes_per_round", self.episodes_per_round)
+        check_finite_array("initial_noise", self.initial_noise)  # its shape is checked against the task's
+        check_number("alpha", self.alpha, 0.0)
+
+
+def _action_dim(task) -> int:
+    if not isinstance(task, Task):
+        raise TypeError(f"task must be an ilcourse.collect.Task, got {type(task).__name__}")
+    return box_dim(task.make_env().action_space, "the action space")
+
+
+def dart(task: Task, config: DARTConfig | None = None, *, fit=None, seed: int = 0, verbose: bool = False,
+         **settings):
     """Collect demonstrations of ``task`` with DART and train a BC policy on them.
 
     Args:
         task: an ``ilcourse.collect.Task`` (env, settings, region of initial states).
-        n_rounds: collection rounds; round 1 uses ``initial_noise``, later ones the estimate.
-        episodes_per_round: expert episodes per round (every step of each is one label).
-        initial_noise: Sigma_1, a scalar (times the identity) or a PSD matrix.
-        alpha: a multiplier on the estimated covariance (1 = the learner's measured error).
+        config, settings: a ``DARTConfig`` (rounds, episodes, Sigma_1, alpha), with any of its
+            fields given as keywords replacing the config's.
         fit: ``fit(transitions, seed) -> policy``; default ``bc.train`` (100 epochs, MSE).
         seed: episode seeds, noise and training.
 
@@ -91,17 +111,14 @@ def dart(
         ``collect_seconds``, ``train_seconds``; plus ``trajectories``, every demonstration kept
         for training (so the dataset can be reused, exported or re-trained on other seeds).
     """
-    if not isinstance(task, Task):
-        raise TypeError(f"task must be an ilcourse.collect.Task, got {type(task).__name__}")
-    for name, value in (("n_rounds", n_rounds), ("episodes_per_round", episodes_per_round)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    cfg = make_config(DARTConfig, config, settings, what="DART")
+    n_rounds, episodes_per_round, alpha = cfg.n_rounds, cfg.episodes_per_round, cfg.alpha
     fit = fit or _default_fit
-    act_dim = task.make_env().action_space.shape[0]
-    noise = check_noise_cov(initial_noise, act_dim)
+    noise = check_noise_cov(cfg.initial_noise, _action_dim(task))  # Sigma_1 as a matrix
     n_heldout = max(1, episodes_per_round // 5)
-    history = {"round": [], "noise_cov": [], "noise_trace": [], "n_labels": [], "collect_seconds": [],
-               "train_seconds": [], "trajectories": []}
+    keys = ("round", "noise_cov", "noise_trace", "n_labels", "collect_seconds", "train_seconds",
+            "trajectories")
+    history: dict[str, list] = {k: [] for k in keys}
     policy, n_labels = None, 0
     for k in range(1, n_rounds + 1):
         # ALGO LOGIC: the expert demonstrates with noise Sigma_k in its executed actions ...

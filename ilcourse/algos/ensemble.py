@@ -27,12 +27,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 from tqdm.auto import tqdm
 
 from ilcourse.data import Transitions
+from ilcourse.utils import check_hidden, check_positive, check_positive_int, make_config
 
 
 def _linear_init(n_members: int, fan_in: int, fan_out: int, generator: torch.Generator):
@@ -125,53 +128,76 @@ class _Member:
         return out[0] if single else out
 
 
-def train(
-    datasets: Transitions | Sequence[Transitions],
-    n_members: int | None = None,
-    hidden=(64, 64),
-    n_steps: int = 2000,
-    batch_size: int = 256,
-    lr: float = 3e-3,
-    seed: int = 0,
-    verbose: bool = False,
-    snapshots=(),
-):
+@dataclass(frozen=True)
+class EnsembleConfig:
+    """The ensemble's hyperparameters; ``__post_init__`` checks them once, so ``train`` below reads
+    as the pseudocode. ``train(data, n_members=5, n_steps=500)`` builds one for you."""
+
+    n_members: int | None = None
+    """M, when ``datasets`` is a single Transitions shared by all members (a list of datasets
+    has one member per dataset)."""
+    hidden: tuple = (64, 64)
+    """Hidden layer widths (tanh), as ``bc.train``."""
+    n_steps: int = 2000
+    """Gradient steps per member; the SAME for every dataset size, so a comparison of sizes is at
+    a fixed compute budget."""
+    batch_size: int = 256
+    """Minibatch size (drawn with replacement)."""
+    lr: float = 3e-3
+    """Adam's step size, > 0."""
+    snapshots: tuple = ()
+    """Step counts (each in 1 .. n_steps) at which to keep a copy of the ensemble, so one pass gives
+    every budget of a sweep (choose among them on held-out episodes)."""
+
+    def __post_init__(self):
+        if self.n_members is not None:
+            check_positive_int("n_members", self.n_members)
+        object.__setattr__(self, "hidden", check_hidden("hidden", self.hidden))
+        check_positive_int("n_steps", self.n_steps)
+        check_positive_int("batch_size", self.batch_size)
+        check_positive("lr", self.lr)
+        single = isinstance(self.snapshots, (int, str))  # one number or a string is not a list of steps
+        steps = None if single else sorted({int(k) for k in self.snapshots})
+        if steps is None or not all(1 <= k <= self.n_steps for k in steps):
+            raise ValueError(f"snapshots must be step counts in [1, n_steps={self.n_steps}], got "
+                             f"{self.snapshots!r}")
+        object.__setattr__(self, "snapshots", tuple(steps))
+
+
+def _member_datasets(datasets, n_members: int | None) -> list:
+    """One Transitions per member: ``datasets`` itself, or one shared dataset ``n_members`` times."""
+    if isinstance(datasets, Transitions):
+        if n_members is None:
+            raise ValueError("n_members must be an int >= 1 with a single dataset, got None")
+        datasets = [datasets] * n_members
+    datasets = list(datasets)
+    if not datasets or not all(isinstance(d, Transitions) and len(d) > 0 for d in datasets):
+        raise TypeError("datasets must be a non-empty Transitions or a list of non-empty Transitions")
+    shapes = {(d.obs.shape[1:], d.acts.reshape(len(d), -1).shape[1:]) for d in datasets}
+    if len(shapes) != 1:
+        raise ValueError(f"every member's dataset must have the same obs and action shapes, got {shapes}")
+    return datasets
+
+
+def train(datasets: Transitions | Sequence[Transitions], config: EnsembleConfig | None = None, *,
+          seed: int = 0, verbose: bool = False, **settings):
     """Train an ensemble of BC networks (MSE loss) for a fixed number of gradient steps.
 
     Args:
         datasets: one Transitions shared by all members (give ``n_members``), or a list with one
             Transitions per member (independent data draws: members are independent seeds).
-        n_members: M, when ``datasets`` is a single Transitions.
-        hidden: hidden layer widths (tanh), as ``bc.train``.
-        n_steps: gradient steps per member; the SAME for every dataset size, so a comparison of
-            sizes is at a fixed compute budget.
-        batch_size, lr: minibatch size (drawn with replacement) and Adam's step size.
+        config, settings: an ``EnsembleConfig`` (n_members, hidden, n_steps, batch_size, lr,
+            snapshots), with any of its fields given as keywords replacing the config's.
         seed: member m's initial weights and minibatches come from ``seed`` and m.
-        snapshots: step counts (each in 1 .. n_steps) at which to keep a copy of the ensemble, so
-            one pass gives every budget of a sweep (choose among them on held-out episodes).
 
     Returns:
         ``(policy, history)``: an ``EnsemblePolicy`` and ``{"step": [...], "train_loss": [...],
         "snapshots": {step: EnsemblePolicy}}`` (the members' mean loss every 100 steps; the copies
         asked for by ``snapshots``; a copy at step k is exactly what ``n_steps=k`` returns).
     """
-    if isinstance(datasets, Transitions):
-        if n_members is None or isinstance(n_members, bool) or not isinstance(n_members, int) \
-                or n_members < 1:
-            raise ValueError(f"n_members must be an int >= 1 with a single dataset, got {n_members!r}")
-        datasets = [datasets] * n_members
-    datasets = list(datasets)
-    if not datasets or not all(isinstance(d, Transitions) and len(d) > 0 for d in datasets):
-        raise TypeError("datasets must be a non-empty Transitions or a list of non-empty Transitions")
-    for name, value in (("n_steps", n_steps), ("batch_size", batch_size)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-    snapshots = sorted({int(k) for k in snapshots}) if not isinstance(snapshots, (int, str)) else None
-    if snapshots is None or not all(1 <= k <= n_steps for k in snapshots):
-        raise ValueError(f"snapshots must be step counts in [1, n_steps={n_steps}]")
-    shapes = {(d.obs.shape[1:], d.acts.reshape(len(d), -1).shape[1:]) for d in datasets}
-    if len(shapes) != 1:
-        raise ValueError(f"every member's dataset must have the same obs and action shapes, got {shapes}")
+    cfg = make_config(EnsembleConfig, config, settings, what="ensemble")
+    datasets = _member_datasets(datasets, cfg.n_members)
+    n_steps, batch_size, snapshots = cfg.n_steps, cfg.batch_size, cfg.snapshots
     M = len(datasets)
     obs_dim = datasets[0].obs.shape[1]
     out_dim = datasets[0].acts.reshape(len(datasets[0]), -1).shape[1]
@@ -189,12 +215,12 @@ def train(
                            for m in range(M)]).unsqueeze(1)
 
     generator = torch.Generator().manual_seed(int(seed))
-    sizes = [obs_dim, *hidden, out_dim]
+    sizes = [obs_dim, *cfg.hidden, out_dim]
     weights, biases = zip(*[_linear_init(M, a, b, generator) for a, b in zip(sizes[:-1], sizes[1:])])
     policy = EnsemblePolicy(list(weights), list(biases), obs_mean, obs_std)
-    optimizer = torch.optim.Adam([*weights, *biases], lr=lr, foreach=True)
+    optimizer = torch.optim.Adam([*weights, *biases], lr=cfg.lr, foreach=True)
     obs = (obs - obs_mean) / obs_std  # standardise once, not at every step
-    history = {"step": [], "train_loss": [], "snapshots": {}}
+    history: dict[str, Any] = {"step": [], "train_loss": [], "snapshots": {}}
     member_index = torch.arange(M).unsqueeze(1)
 
     for step in tqdm(range(1, n_steps + 1), desc="bc ensemble", disable=not verbose):
@@ -252,7 +278,7 @@ class FallbackPolicy:
         return self.policy(obs)
 
 
-def train_conditions(conditions, *, n_steps: int = 2000, lr: float = 3e-3, seed: int = 0, **train_kwargs):
+def train_conditions(conditions, config: EnsembleConfig | None = None, *, seed: int = 0, **settings):
     """One ensemble per experimental condition, all trained in ONE batched pass.
 
     ``conditions`` is a list of conditions, each a list of datasets, one per training seed (a
@@ -260,6 +286,7 @@ def train_conditions(conditions, *, n_steps: int = 2000, lr: float = 3e-3, seed:
     dataset gets its own network with the same ``n_steps`` gradient steps (a comparison of dataset
     sizes at a fixed compute budget); the networks are then split back, in order, into one
     ``EnsemblePolicy`` per condition whose member m is training seed m of that condition.
+    ``config`` and ``settings`` are ``train``'s.
 
     Returns:
         ``(policies, history)``: a list with one EnsemblePolicy per condition, and ``train``'s history.
@@ -269,6 +296,6 @@ def train_conditions(conditions, *, n_steps: int = 2000, lr: float = 3e-3, seed:
         raise ValueError(f"conditions must be a non-empty list of non-empty lists of datasets, got "
                          f"{[len(c) for c in conditions]} datasets per condition")
     datasets = [d if isinstance(d, Transitions) else d.transitions() for c in conditions for d in c]
-    policy, history = train(datasets, n_steps=n_steps, lr=lr, seed=seed, **train_kwargs)
+    policy, history = train(datasets, config, seed=seed, **settings)
     bounds = np.cumsum([0, *[len(c) for c in conditions]])
     return [policy.subset(range(lo, hi)) for lo, hi in zip(bounds[:-1], bounds[1:])], history

@@ -55,6 +55,7 @@ from torch.nn import functional as F
 
 from ilcourse.algos import ppo
 from ilcourse.data import Trajectory, Transitions
+from ilcourse.envs import box_dim
 from ilcourse.policies import mlp
 from ilcourse.utils import check_fraction, check_number, check_positive, check_positive_int
 
@@ -109,6 +110,9 @@ class Discriminator(nn.Module):
     action has any effect, so the discriminator must not tell expert from policy by it
     (Kostrikov et al. 2019 do the same).
     """
+
+    obs_mean: torch.Tensor  # buffers (saved with the weights, moved with .to())
+    obs_std: torch.Tensor
 
     def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), obs_mean=None, obs_std=None,
                  absorbing_index: int | None = None, seed: int = 0):
@@ -273,7 +277,8 @@ def _expert_data(env, expert, cfg: GAILConfig, seed: int):
         raise ValueError(f"expert must have obs (N, obs_dim) and acts (N, act_dim), got obs "
                          f"{pairs.obs.shape} and acts {pairs.acts.shape}")
     probe = ppo.make_envs(env, 1)[0]
-    obs_dim, act_dim = probe.observation_space.shape[0], probe.action_space.shape[0]
+    obs_dim = box_dim(probe.observation_space, "the env's observation space")
+    act_dim = box_dim(probe.action_space, "the env's action space")
     declared = terminates_early(probe)
     layout = getattr(probe.unwrapped, "OBS_LAYOUT", {})  # wrappers do not forward attributes
     env_name = type(probe.unwrapped).__name__
@@ -368,7 +373,7 @@ def train(
                          absorbing_index, seed)
     optimizer = torch.optim.Adam(disc.parameters(), lr=cfg.disc_lr)
     rng = torch.Generator().manual_seed(seed + 1)
-    log = {k: [] for k in ("disc_loss", "d_expert", "d_policy", "train_expert_accuracy",
+    log: dict[str, list] = {k: [] for k in ("disc_loss", "d_expert", "d_policy", "train_expert_accuracy",
                            "heldout_expert_accuracy", "policy_accuracy")}
 
     def reward_fn(batch: dict) -> np.ndarray:

@@ -24,6 +24,7 @@ plus the demonstrations' labels).
 from __future__ import annotations
 
 from collections import deque
+from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
@@ -170,8 +171,9 @@ def hg_dagger(env, human: SimulatedHuman, initial_data: Transitions, *, n_rounds
     data = initial_data
     policy, _ = bc.train(data, **bc_kwargs)
     queries = len(initial_data)  # each demonstration label was one judgement of the human
-    history = {k: [] for k in ("round", "labels", "new_labels", "expert_queries", "interventions",
-                               "human_fraction", "trajectories", "human_masks", "success", "return", "shift")}
+    keys = ("round", "labels", "new_labels", "expert_queries", "interventions", "human_fraction",
+            "trajectories", "human_masks", "success", "return", "shift")
+    history: dict[str, Any] = {k: [] for k in keys}
     for n in tqdm(range(1, n_rounds + 1), desc="hg_dagger", disable=not verbose):
         before = human.expert_queries
         trajs, masks = hg_rollout(env, policy, human, episodes_per_round, seed=seed + 1000 * n)

@@ -8,7 +8,8 @@ quantity it needs can be computed exactly; this module holds the ones both algor
 - demonstrations (lists of ``ilcourse.data.Trajectory`` of exactly T actions, or a pair of integer
   arrays ``(states (N, T), actions (N, T))``), checked against the MDP, and their empirical
   occupancy rho_D[t, s, a] = (1/N) #{i : s_t^i = s, a_t^i = a};
-- the exact occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s) of a policy, and a vectorised sampler;
+- the exact occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s) of a policy (``policy_occupancy``, the
+  theory's routine, named here beside ``demo_occupancy``), and a vectorised sampler;
 - the two reasons the IRL problem is ill-posed, as exact checks: a constant reward (every policy
   optimal) and potential-based shaping (Ng, Harada & Russell 1999; every optimal policy unchanged).
 
@@ -22,7 +23,7 @@ import numpy as np
 
 from ilcourse.data import Trajectory
 from ilcourse.envs.dp import check_mdp, per_state_action
-from ilcourse.theory import policy_table, state_distributions
+from ilcourse.theory import policy_occupancy, policy_table  # noqa: F401  (policy_occupancy: see above)
 from ilcourse.utils import check_finite_array, check_horizon, check_positive_int
 
 # ---------------------------------------------------------------------------------------------
@@ -113,14 +114,6 @@ def demo_occupancy(mdp, demonstrations, horizon: int | None = None) -> np.ndarra
     t = np.broadcast_to(np.arange(T), (N, T))
     np.add.at(rho, (t, states, actions), 1.0 / N)
     return rho
-
-
-def policy_occupancy(mdp, pi, horizon: int | None = None) -> np.ndarray:
-    """The exact occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s), shape (T, S, A)."""
-    mdp = check_mdp(mdp)
-    T = check_horizon(horizon, default=mdp.horizon)
-    pi = policy_table(mdp, pi, T)
-    return state_distributions(mdp, pi, T)[:, :, None] * pi
 
 
 def sample_demonstrations(mdp, pi, n_demos: int, *, horizon: int | None = None, seed: int = 0):

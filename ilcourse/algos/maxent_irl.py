@@ -51,20 +51,30 @@ References:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 from scipy import sparse
 from tqdm.auto import tqdm
 
-from ilcourse.algos.irl_common import (
-    check_features,
-    demo_occupancy,
-    linear_reward,
-    log_likelihood_of_policy,
-    policy_occupancy,
-)
+from ilcourse.algos.irl_common import check_features, demo_occupancy, linear_reward, log_likelihood_of_policy
 from ilcourse.envs.dp import check_mdp, optimal_policy, per_state_action
-from ilcourse.theory import expected_return, policy_table, state_distributions
-from ilcourse.utils import check_finite_array, check_horizon, check_number, check_positive, check_positive_int
+from ilcourse.theory import (
+    expected_return,
+    occupancy_features,
+    policy_occupancy,
+    policy_table,
+    state_distributions,
+)
+from ilcourse.utils import (
+    check_finite_array,
+    check_horizon,
+    check_number,
+    check_positive,
+    check_positive_int,
+    make_config,
+)
 
 # ---------------------------------------------------------------------------------------------
 # The two passes (the inner loop)
@@ -137,9 +147,9 @@ def forward_pass(P, mu0, pi) -> np.ndarray:
     return rho
 
 
-def feature_expectations(rho, phi) -> np.ndarray:
-    """mu = sum_{t, s, a} rho[t, s, a] phi(s, a), shape (k,), for rho (T, S, A) and phi (S, A, k)."""
-    return np.einsum("tsa,sak->k", rho, phi)
+# mu = sum_{t, s, a} rho[t, s, a] phi(s, a) for rho (T, S, A) and phi (S, A, k): the theory's
+# ``occupancy_features``, under the name of the MaxEnt derivation (which notebook 05 calls).
+feature_expectations = occupancy_features
 
 
 # ---------------------------------------------------------------------------------------------
@@ -194,33 +204,40 @@ def gradient(mdp, theta, *, demonstrations=None, expert_policy=None, features=No
 # ---------------------------------------------------------------------------------------------
 
 
-def maxent_irl(
-    mdp,
-    demonstrations=None,
-    *,
-    expert_policy=None,
-    features=None,
-    horizon: int | None = None,
-    n_iters: int = 3000,
-    lr: float = 0.5,
-    tol: float = 1e-6,
-    l2: float = 0.0,
-    theta_init=None,
-    verbose: bool = False,
-):
+@dataclass(frozen=True)
+class MaxEntConfig:
+    """MaxEnt IRL's optimiser settings; ``__post_init__`` checks them once, so ``maxent_irl`` below
+    reads as the pseudocode. ``maxent_irl(mdp, demos, n_iters=500)`` builds one for you."""
+
+    n_iters: int = 3000
+    """At most this many gradient steps (one backward + one forward pass each)."""
+    lr: float = 0.5
+    """Adam's step size for theta, > 0."""
+    tol: float = 1e-6
+    """Stop when max_k |grad_k| < tol (the features match to tol), > 0."""
+    l2: float = 0.0
+    """An L2 penalty (l2 / 2) ||theta||^2, a Gaussian prior on theta (0: none), >= 0."""
+
+    def __post_init__(self):
+        check_positive_int("n_iters", self.n_iters)
+        check_positive("lr", self.lr)
+        check_positive("tol", self.tol)
+        check_number("l2", self.l2, low=0.0)
+
+
+def maxent_irl(mdp, demonstrations=None, config: MaxEntConfig | None = None, *, expert_policy=None,
+               features=None, horizon: int | None = None, theta_init=None, verbose: bool = False, **settings):
     """Maximum-entropy IRL by gradient ascent on the demonstrations' log-likelihood.
 
     Args:
         mdp: a ``TabularMDP`` (its dynamics P and mu0 are known; its cost is NOT used).
         demonstrations: expert episodes (a list of ``Trajectory`` with T actions, or
             ``(states (N, T), actions (N, T))``), or ...
+        config, settings: a ``MaxEntConfig`` (n_iters, lr, tol, l2), with any of its fields given
+            as keywords replacing the config's.
         expert_policy: ... the expert's policy table (S, A) or (T, S, A), for its exact occupancy.
         features: phi, (S, k) or (S, A, k); default ``mdp.features``.
         horizon: T (default ``mdp.horizon``).
-        n_iters: at most this many gradient steps (one backward + one forward pass each).
-        lr: Adam's step size for theta.
-        tol: stop when max_k |grad_k| < tol (the features match to tol).
-        l2: an L2 penalty (l2 / 2) ||theta||^2, a Gaussian prior on theta (0: none).
         theta_init: (k,) start (default 0: the constant reward, the uniform policy).
 
     Returns:
@@ -231,14 +248,13 @@ def maxent_irl(
             and ``work`` (cumulative non-zeros of P touched: 2 T nnz(P) per iteration);
             ``mu_expert`` (k,) and ``converged`` (bool) as single values.
     """
+    cfg = make_config(MaxEntConfig, config, settings, what="MaxEnt IRL")
+    lr, tol, l2 = cfg.lr, cfg.tol, cfg.l2
     mdp = check_mdp(mdp)
     T = check_horizon(horizon, default=mdp.horizon)
     state_features = features is None or np.ndim(features) == 2
     phi = check_features(mdp, features)
     k = phi.shape[2]
-    n_iters = check_positive_int("n_iters", n_iters)
-    lr, tol = check_positive("lr", lr), check_positive("tol", tol)
-    l2 = check_number("l2", l2, low=0.0)
     theta = np.zeros(k) if theta_init is None else check_finite_array("theta_init", theta_init, (k,)).copy()
     rho_E = _expert_occupancy(mdp, demonstrations, expert_policy, T)
 
@@ -247,10 +263,10 @@ def maxent_irl(
     mu_E = feature_expectations(rho_E, phi)  # the expert's feature expectations
     m, v = np.zeros(k), np.zeros(k)           # Adam's moment estimates
     beta1, beta2, adam_eps = 0.9, 0.999, 1e-12
-    history = {"theta": [], "log_likelihood": [], "grad_max": [], "n_backward": [], "n_forward": [],
-               "work": [], "mu_expert": mu_E, "converged": False}
+    history: dict[str, Any] = {"theta": [], "log_likelihood": [], "grad_max": [], "n_backward": [],
+                               "n_forward": [], "work": [], "mu_expert": mu_E, "converged": False}
     n_solves = 0
-    for it in tqdm(range(1, n_iters + 1), disable=not verbose, desc="MaxEnt IRL"):
+    for it in tqdm(range(1, cfg.n_iters + 1), disable=not verbose, desc="MaxEnt IRL"):
         # ALGO LOGIC: the inner loop: the soft-optimal policy of the current reward, and where it goes
         reward = linear_reward(phi, theta)
         pi, V = soft_backward_pass(P, reward, T)

@@ -255,7 +255,7 @@ def train(
 
     keys = ("env_steps", "seconds", "cpu_seconds", "episode_return", "success_rate", "reward",
             "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
-    history = {k: [] for k in keys}
+    history: dict[str, list] = {k: [] for k in keys}
     obs = np.stack([e.reset(seed=seed * 1000 + i)[0] for i, e in enumerate(envs)]).astype(np.float32)
     ep_return, env_steps = np.zeros(n_envs), 0
     start, start_cpu = time.perf_counter(), time.process_time()
@@ -327,7 +327,8 @@ def train(
         b_logp = torch.as_tensor(logp_old.reshape(batch_size))
         b_adv = torch.as_tensor(advantages.reshape(batch_size), dtype=torch.float32)
         b_ret = torch.as_tensor(returns.reshape(batch_size), dtype=torch.float32)
-        stats = {"policy_loss": [], "value_loss": [], "entropy": [], "approx_kl": [], "clip_fraction": []}
+        stats: dict[str, list] = {k: [] for k in ("policy_loss", "value_loss", "entropy", "approx_kl",
+                                                  "clip_fraction")}
         for _ in range(cfg.n_epochs):
             perm = torch.randperm(batch_size, generator=noise)
             for s in range(0, batch_size, minibatch_size):

@@ -21,12 +21,9 @@ from ilcourse.algos.gail import check_reward_form, reward_from_d  # GAIL's rewar
 
 def occupancy(mdp, pi, horizon: int | None = None) -> np.ndarray:
     """The normalised state-action occupancy rho_pi(s, a) = (1/T) sum_t d_pi^t(s) pi_t(a | s),
-    shape (S, A), a distribution over pairs (sums to 1)."""
-    T = mdp.horizon if horizon is None else horizon
-    d = theory.state_distributions(mdp, pi, T)
-    table = np.asarray(getattr(pi, "probs", pi), dtype=float)
-    pi_t = np.broadcast_to(table, (T, mdp.n_states, mdp.n_actions))
-    return np.einsum("ts,tsa->sa", d, pi_t) / T
+    shape (S, A), a distribution over pairs (sums to 1): the step-by-step
+    ``theory.policy_occupancy`` averaged over t, the distribution GAIL's discriminator samples."""
+    return theory.policy_occupancy(mdp, pi, horizon).mean(axis=0)
 
 
 def final_success(mdp, pi, horizon: int | None = None) -> float:
@@ -153,15 +150,12 @@ def tabular_gail(mdp, rho_expert, *, n_iterations: int = 300, lr: float = 0.1,
         p = p * live[:, None]
         p = p / p.sum()
     opt = torch.optim.Adam([theta], lr=lr)
-    history = {"js": [], "success": [], "return": []}
+    history: dict[str, list] = {"js": [], "success": [], "return": []}
     for _ in range(n_iterations):
         pi = torch.softmax(theta, dim=1).numpy()
         # Forward: d_pi^t, the occupancy rho_pi and the exact discriminator D*.
-        d = np.zeros((T, S))
-        d[0] = mdp.mu0
-        for t in range(T - 1):
-            d[t + 1] = np.einsum("s,sa,sap->p", d[t], pi, mdp.P)
-        rho = np.einsum("ts,sa->sa", d, pi) / T
+        rho_t = theory.policy_occupancy(mdp, pi, T)  # d_pi^t(s) pi(a | s), (T, S, A)
+        d, rho = rho_t.sum(axis=2), rho_t.mean(axis=0)
         rho_seen = rho * live[:, None]  # the pairs a sampled rollout would record
         rho_seen = rho_seen / rho_seen.sum()
         D = np.clip(optimal_discriminator(p, rho_seen), eps, 1 - eps)

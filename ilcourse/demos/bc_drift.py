@@ -20,6 +20,7 @@ def bc_drift(args, progress) -> Result:
 
     from ilcourse.algos import bc
     from ilcourse.data import Transitions, rollout
+    from ilcourse.envs.pushbox import PushBoxEnv
     from ilcourse.experts import expert_for
     from ilcourse.stats import per_step_distance
     from ilcourse.viz import plots
@@ -34,7 +35,9 @@ def bc_drift(args, progress) -> Result:
     eval_seed = 10_000 + args.seed
     expert_runs = rollout(env, pi_expert, n_episodes=args.episodes, seed=eval_seed)
     bc_runs = rollout(env, pi_bc, n_episodes=args.episodes, seed=eval_seed)
-    box_xy = env.unwrapped.OBS_LAYOUT["box_xy"]
+    base = env.unwrapped
+    assert isinstance(base, PushBoxEnv)
+    box_xy = base.OBS_LAYOUT["box_xy"]
     drift = per_step_distance(expert_runs, bc_runs, key=box_xy)
 
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")

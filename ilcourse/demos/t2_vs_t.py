@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 
 from ilcourse.demos.registry import HORIZON_KNOB, Result, _with_default, demo, knob, probability
 
@@ -22,7 +23,7 @@ def t2_vs_t(args, progress) -> Result:
     import numpy as np
 
     from ilcourse import theory
-    from ilcourse.envs.tabular import cliff_chain, self_correcting_chain
+    from ilcourse.envs.tabular import TabularMDP, cliff_chain, self_correcting_chain
     from ilcourse.theory import imitate_with_error, optimal_expert
     from ilcourse.viz import plots
 
@@ -31,7 +32,8 @@ def t2_vs_t(args, progress) -> Result:
     # The notebook's horizons 10, 20, 50, 100, 200 scaled to end at --horizon.
     horizons = np.unique(np.maximum(2, np.round(np.array([0.05, 0.1, 0.25, 0.5, 1.0]) * args.horizon)))
     horizons = horizons.astype(int)
-    chains = {"cliff": cliff_chain, "self-correcting": self_correcting_chain}
+    chains: dict[str, Callable[[int], TabularMDP]] = {"cliff": cliff_chain,
+                                                      "self-correcting": self_correcting_chain}
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained", sharey=True)
     lines = []
     for ax, (name, make_chain) in zip(axes, chains.items()):

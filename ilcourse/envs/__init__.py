@@ -18,6 +18,7 @@ check a state with ``check_state`` below.
 from collections.abc import Mapping
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 
 _ENVS = {
@@ -31,6 +32,13 @@ for _env_id, (_entry_point, _steps) in _ENVS.items():
         # The env enforces its own horizon (it truncates at `horizon` steps), so the
         # TimeLimit wrapper is not added here: one place decides when an episode ends.
         register(id=_env_id, entry_point=_entry_point)
+
+
+def box_dim(space, name: str = "space") -> int:
+    """The width of a 1-D ``gymnasium.spaces.Box`` (an observation or action space), else a TypeError."""
+    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
+        raise TypeError(f"{name} must be a 1-D gymnasium.spaces.Box, got {space}")
+    return space.shape[0]
 
 
 def check_state(state, fields: dict) -> dict:
@@ -52,7 +60,7 @@ def check_state(state, fields: dict) -> dict:
     if missing:
         raise ValueError(f"state is missing the field {missing[0]!r}: expected exactly the fields "
                          f"{list(fields)}, got {list(state)}")
-    out = {}
+    out: dict[str, object] = {}
     for name, kind in fields.items():
         value, label = state[name], f"state[{name!r}]"
         if isinstance(kind, tuple) and kind and kind[0] == "int":

@@ -20,7 +20,7 @@ SIDES = ("left", "right")
 # prints "Exception ignored ... AttributeError: 'NoneType' object has no attribute 'new_handle'"
 # at the end of every script that used an env. So the envs are tracked, and at exit (before the
 # modules are torn down) each drops its physics objects and the garbage is collected.
-_ENVS_WITH_A_SPACE = weakref.WeakSet()
+_ENVS_WITH_A_SPACE: weakref.WeakSet = weakref.WeakSet()
 
 
 def track_space(env) -> None:
@@ -56,7 +56,7 @@ def add_static_arena(space: pymunk.Space, env, obstacle_xy, goal_xy, friction: f
     ``wall_radius``, ``obstacle_radius``, ``blocked_side``."""
     lo, hi = env.arena_bounds
     w = env.wall_radius
-    static = []
+    static: list[pymunk.Shape] = []
     corners = [(lo - w, lo - w), (hi + w, lo - w), (hi + w, hi + w), (lo - w, hi + w)]
     for i in range(4):
         static.append(pymunk.Segment(space.static_body, corners[i], corners[(i + 1) % 4], w))

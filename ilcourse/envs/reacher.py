@@ -145,7 +145,8 @@ def inverse_kinematics(target, link_lengths, elbow_limit: float = 3.0, q_current
         q0, q1 = None, None
     else:
         q0, q1 = _vector("q_current", q_current, 2).tolist()
-    return np.array(_ik(x, y, *link_lengths, elbow_limit, q0, q1))
+    l1, l2 = link_lengths
+    return np.array(_ik(x, y, l1, l2, elbow_limit, q0, q1))
 
 
 def _ik(x, y, l1, l2, elbow_limit, q0=None, q1=None) -> tuple[float, float]:
@@ -153,7 +154,8 @@ def _ik(x, y, l1, l2, elbow_limit, q0=None, q1=None) -> tuple[float, float]:
     cos_elbow = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
     elbow = math.acos(min(max(cos_elbow, math.cos(elbow_limit)), 1.0))
     direction = math.atan2(y, x)
-    best, best_distance = None, math.inf
+    best: tuple[float, float] | None = None
+    best_distance = math.inf
     for branch in (elbow, -elbow):
         shoulder = _wrap(direction - math.atan2(l2 * math.sin(branch), l1 + l2 * math.cos(branch)))
         if q0 is None:
@@ -161,6 +163,7 @@ def _ik(x, y, l1, l2, elbow_limit, q0=None, q1=None) -> tuple[float, float]:
         distance = abs(_wrap(shoulder - q0)) + abs(branch - q1)
         if distance < best_distance:
             best, best_distance = (shoulder, branch), distance
+    assert best is not None, "q_current must be finite"  # a finite distance beats math.inf
     return best
 
 
@@ -407,7 +410,7 @@ class ReacherExpert:
         base = getattr(env, "unwrapped", env)
         if not isinstance(base, ReacherEnv):
             raise TypeError(f"env must be a ReacherEnv, got {type(base).__name__}")
-        self.link_lengths = base.link_lengths
+        self.link_lengths: tuple[float, float] = base.link_lengths
         self.elbow_limit = base.elbow_limit
         self.kp = float(kp)
         self.kd = float(kd)

@@ -128,6 +128,9 @@ class SteerEnv(gym.Env):
     agent_mass = 1.0
     drive_force = 50.0  # enough to reach any commanded velocity within one physics step
 
+    observation_space: gym.spaces.Box
+    action_space: gym.spaces.Box
+
     def __init__(
         self,
         horizon: int = 50,

@@ -256,7 +256,8 @@ def _wall(name, start, end, half_width, height, shared=True) -> Shape:
 def _arena_bounds(base) -> tuple[float, float, float, float]:
     """(x_min, y_min, x_max, y_max); PushBox gives (lo, hi) for both x and y."""
     b = np.asarray(base.arena_bounds, dtype=np.float64).ravel()
-    return tuple(b) if b.size == 4 else (b[0], b[0], b[1], b[1])
+    x_min, y_min, x_max, y_max = (float(v) for v in (b if b.size == 4 else b[[0, 0, 1, 1]]))
+    return x_min, y_min, x_max, y_max
 
 
 def steer_shapes(env, obs):
@@ -518,12 +519,12 @@ def _hex(rgba) -> int:
 
 def _footprint(shape: Shape, T: np.ndarray):
     """The shape seen from above, as a matplotlib patch (top-down projection onto z = 0)."""
-    from matplotlib.patches import Circle, Polygon
+    from matplotlib.patches import Circle, Patch, Polygon
 
     kw = dict(facecolor=shape.rgba[:3], alpha=shape.rgba[3], edgecolor="none")
     p, R = T[:3, 3], T[:3, :3]
     if shape.kind == "sphere":
-        return [Circle(p[:2], shape.size[0], **kw)]
+        return [Circle((p[0], p[1]), shape.size[0], **kw)]
     if shape.kind == "box":
         hx, hy, _ = shape.size
         corners = [
@@ -533,13 +534,13 @@ def _footprint(shape: Shape, T: np.ndarray):
     r, half = shape.size
     axis = R[:, 2]
     if abs(axis[2]) > 0.9:  # standing up: a disk
-        return [Circle(p[:2], r, **kw)]
+        return [Circle((p[0], p[1]), r, **kw)]
     a, b = (p + half * axis)[:2], (p - half * axis)[:2]
     d = (a - b) / max(np.linalg.norm(a - b), 1e-12)
     n = np.array([-d[1], d[0]]) * r
-    patches = [Polygon([a + n, b + n, b - n, a - n], closed=True, **kw)]
+    patches: list[Patch] = [Polygon([a + n, b + n, b - n, a - n], closed=True, **kw)]
     if shape.kind == "capsule":
-        patches += [Circle(a, r, **kw), Circle(b, r, **kw)]
+        patches += [Circle((a[0], a[1]), r, **kw), Circle((b[0], b[1]), r, **kw)]
     return patches
 
 
@@ -583,7 +584,7 @@ def _matplotlib_page(shapes: list[Shape], n_frames: int, fps: float, max_frames:
         for patch in _footprint(s, s.poses[0]):
             patch.set_zorder(order.index(s))
             ax.add_patch(patch)
-    drawn = []
+    drawn: list = []  # the moving shapes' patches of the frame on screen
 
     def draw(f):
         while drawn:
@@ -663,8 +664,8 @@ def replay(
             "env must be a PushBoxEnv or a ReacherEnv (wrapped or not, or its Gymnasium id), "
             f"got {type(base).__module__}.{type(base).__name__}"
         )
-    space = getattr(base, "observation_space", None)
-    obs_dim = space.shape[0] if getattr(space, "shape", None) else None
+    shape = getattr(getattr(base, "observation_space", None), "shape", None)
+    obs_dim = shape[0] if shape else None
     learner_shapes = task(base, _obs_of("learner", learner, obs_dim))
     expert_shapes = None if expert is None else task(base, _obs_of("expert", expert, obs_dim))
     if fps is None:

@@ -11,6 +11,7 @@ style (``style()``). Nothing here needs a display: it works under the Agg backen
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from contextlib import contextmanager
 
 import matplotlib as mpl
@@ -414,7 +415,7 @@ def learning_curves(
 # ---------------------------------------------------------------------------------------------
 
 # The bounds themselves live in ilcourse.theory, next to the theorems they come from.
-BOUNDS = {
+BOUNDS: dict[str, tuple[Callable[..., np.ndarray], str]] = {
     "T*eps": (theory.dagger_bound, r"$uT\epsilon$ at $u = 1$ (DAgger, linear)"),
     "T^2*eps": (theory.bc_bound, r"$T^2\epsilon$ (behaviour cloning, quadratic)"),
 }

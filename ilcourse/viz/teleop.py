@@ -147,6 +147,7 @@ def keys_for_action(action) -> list[str]:
 def steer_scene(env: SteerEnv) -> dict:
     """The static drawing of the current episode (JSON numbers): arena, goal, obstacle, wall."""
     base = env.unwrapped
+    assert isinstance(base, SteerEnv), f"steer_scene draws a SteerEnv, got {type(base).__name__}"
     wall = None if base.wall is None else [list(map(float, p)) for p in base.wall]
     return {
         "bounds": list(base.arena_bounds),
@@ -228,6 +229,7 @@ class TeleopSession:
         if human:
             action = input_to_action(inp, self.agent_xy, self.env.unwrapped)
         else:
+            assert self.learner is not None  # "hg" mode has a learner (checked in __init__)
             action = np.asarray(self.learner(self.obs), dtype=np.float32).reshape(2)
         if self.mode == "hg":
             self.steps_watched += 1
@@ -259,7 +261,7 @@ class TeleopSession:
     # -- what was recorded
     def labels(self) -> int:
         """Operator-chosen actions in the finished episodes (HG-DAgger's labels)."""
-        return int(sum(sum(i["operator"] for i in t.infos) for t in self.episodes))
+        return sum(int(i["operator"]) for t in self.episodes for i in (t.infos or []))
 
     def handle_message(self, msg) -> dict:
         """The page's (or a ScriptedOperator's) message -> one step -> the frame."""
@@ -357,7 +359,8 @@ def drive(session: TeleopSession, operator: ScriptedOperator, n_episodes: int) -
     operator.reset()
     while len(session.episodes) < start + n_episodes:
         before = len(session.episodes)
-        learner_action = session.learner(session.obs) if session.mode == "hg" else None
+        learner = session.learner if session.mode == "hg" else None
+        learner_action = learner(session.obs) if learner is not None else None
         session.handle_message(operator.message(session.obs, learner_action))
         if len(session.episodes) > before:
             operator.reset()

@@ -127,6 +127,7 @@ def run_teleop(args) -> int:
         title = "ilcourse teleop: you are the expert"
     server = make_server(session, port=args.port, clock=args.clock, title=title)
     host, port = server.server_address[:2]
+    host = host.decode() if isinstance(host, bytes) else host
     print(f"teleop page: http://{host}:{port}/  (episodes are saved to {save_path}; Ctrl-C stops)",
           flush=True)
     start = len(session.episodes)
