@@ -73,6 +73,20 @@ at batch 1,024 the batched pass saves little over 5 separate runs):
 Notebook 04 trains BC this way (one batched pass) at 10,000 steps: of two budgets the selection
 episodes cannot tell apart, the cheaper one (20,000 would double the notebook's BC training time).
 
+``--bc-cost``: what BC at its best costs, for notebook 04's time budget. BC at 16,000 labels is the
+larger part of the notebook's run (the notebook's cell that trains DAgger and BC took 139 CPU s on
+the loaded 2-core machine, of which the 10,000 steps of 1,024 are about 75, half of what
+``--bc-budget-ensemble`` measured for 20,000; the course budget for the whole notebook is 120). This
+mode trains the same 5-seed ensemble at minibatches of 256, 512 and 1,024 (lr 3e-3), keeps copies at
+2,500, 5,000, 10,000 and 20,000 steps (the CPU of a copy is the pass's pro rata: every step costs
+the same), and scores each on 100 selection episodes (20,000-20,099, disjoint from the evaluation
+episodes), printing the training CPU seconds beside each interval. The rule for the notebook, stated
+before the run: the best setting is the one with the highest selection success; a cheaper one
+replaces it only if it is equivalent to it within 0.05 (its ``difference_ci`` against the best,
+paired by episode, has a lower end >= -0.05), so that a small selection set cannot make BC weaker by
+more than that; the notebook says which setting it took and what the best scored. Results: not
+recorded yet (about 6 CPU minutes on one thread; paste the printed table here with its date).
+
 Usage::
 
     python benchmarks/bench_dagger.py              # all protocols, training seed 0 (a few minutes)
@@ -80,6 +94,8 @@ Usage::
     python benchmarks/bench_dagger.py --seeds      # the recommended protocol, 5 seeds x 100 episodes
     python benchmarks/bench_dagger.py --bc-budget  # BC's budget at notebook 04's labels (~10 minutes)
     python benchmarks/bench_dagger.py --bc-budget-ensemble  # the same in one pass, up to 20,000 steps
+    python benchmarks/bench_dagger.py --bc-cost    # BC's cost against its success, 3 batch sizes (~6 CPU min)
+    python benchmarks/bench_dagger.py --bc-cost --smoke  # the same code path in seconds (2 seeds, tiny)
 """
 
 from __future__ import annotations
@@ -98,7 +114,7 @@ import ilcourse  # noqa: E402, F401  (registers the envs)
 from ilcourse.algos import bc, ensemble  # noqa: E402
 from ilcourse.algos import dagger as dg  # noqa: E402
 from ilcourse.data import Transitions, rollout  # noqa: E402
-from ilcourse.evaluation import evaluate, mean_ci  # noqa: E402
+from ilcourse.evaluation import difference_ci, evaluate, mean_ci  # noqa: E402
 from ilcourse.experts import expert_for  # noqa: E402
 
 torch.set_num_threads(1)
@@ -244,6 +260,47 @@ def bc_budget_ensemble(args) -> None:
     print(f"chosen: {max(scores, key=lambda n: scores[n].mean()):,} steps")
 
 
+# --bc-cost: the settings whose CPU cost and selection success are compared (stated before the run).
+COST_BATCHES = (256, 512, 1024)
+COST_SNAPSHOTS = (2_500, 5_000, 10_000, 20_000)
+COST_SELECT_SEEDS = range(20_000, 20_100)  # 100 selection episodes, disjoint from EVAL_SEEDS
+COST_MARGIN = 0.05  # a cheaper setting must be within this of the best (difference_ci's lower end)
+
+
+def bc_cost(args) -> None:
+    """BC at 16,000 labels, 5 seeds in one ensemble pass per batch size with copies at COST_SNAPSHOTS:
+    training CPU seconds (pro rata of the pass) and success on COST_SELECT_SEEDS at every copy; the
+    cheapest setting equivalent to the best within COST_MARGIN."""
+    env = gym.make("ilcourse/Reacher-v0")
+    pi_expert = expert_for(env)
+    seeds, snapshots, select = TRAIN_SEEDS, COST_SNAPSHOTS, COST_SELECT_SEEDS
+    if args.smoke:  # the code path only: 2 seeds, tiny budgets, 5 episodes; the numbers mean nothing
+        seeds, snapshots, select = TRAIN_SEEDS[:2], (50, 100), range(20_000, 20_005)
+    datasets = [bc_data(env, pi_expert, seed) for seed in seeds]
+    print(f"BC at {len(datasets[0]):,} labels, {len(seeds)} seeds in one ensemble pass per batch size "
+          f"(lr 3e-3); success on the {len(select)} selection episodes {select.start}-{select.stop - 1}")
+    print(f"{'batch':>6s} {'steps':>7s} {'CPU s':>7s}  success on the selection episodes")
+    scores, cost = {}, {}
+    for batch in COST_BATCHES:
+        cpu = time.process_time()
+        _, h = ensemble.train(datasets, n_steps=max(snapshots), batch_size=batch, lr=BC_FAST["lr"], seed=0,
+                              snapshots=snapshots)
+        cpu = time.process_time() - cpu
+        for n_steps in snapshots:
+            cost[batch, n_steps] = cpu * n_steps / max(snapshots)  # every step costs the same: pro rata
+            scores[batch, n_steps] = np.stack([evaluate(env, m, select).success.astype(float)
+                                               for m in h["snapshots"][n_steps].members()])
+            print(f"{batch:6d} {n_steps:7,d} {cost[batch, n_steps]:7.1f}  {mean_ci(scores[batch, n_steps])}",
+                  flush=True)
+    best = max(scores, key=lambda key: scores[key].mean())
+    keep = [key for key in scores if difference_ci(scores[key], scores[best]).low >= -COST_MARGIN]
+    chosen = min(keep, key=lambda key: cost[key])  # the best itself is always kept
+    print(f"best: batch {best[0]}, {best[1]:,} steps, {mean_ci(scores[best])}")
+    print(f"cheapest equivalent to it within {COST_MARGIN}: batch {chosen[0]}, {chosen[1]:,} steps "
+          f"({cost[chosen]:.0f} CPU s), {mean_ci(scores[chosen])}, "
+          f"difference {difference_ci(scores[chosen], scores[best])}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="only the recommended protocol")
@@ -253,6 +310,9 @@ def main():
                         help="choose BC's training budget at notebook 04's 16,000 labels")
     parser.add_argument("--bc-budget-ensemble", action="store_true",
                         help="the same sweep with the 5 seeds trained in one ensemble pass")
+    parser.add_argument("--bc-cost", action="store_true",
+                        help="BC's training CPU against its selection success, 3 batch sizes x 4 budgets")
+    parser.add_argument("--smoke", action="store_true", help="with --bc-cost: the code path only, in seconds")
     parser.add_argument("--rounds", type=int, default=18, help="DAgger rounds (18: 20,000 labels)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -262,6 +322,8 @@ def main():
         bc_budget(args)
     elif args.bc_budget_ensemble:
         bc_budget_ensemble(args)
+    elif args.bc_cost:
+        bc_cost(args)
     else:
         protocols(args)
 
