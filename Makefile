@@ -154,8 +154,11 @@ hub: setup
 
 # Each student's notebooks from their home into artifacts/submissions/<student>/ (what make grade
 # reads), graded as the unprivileged account ilgrader, feedback written back into each home, and
-# the per-exercise table (artifacts/grades/exercises.csv).
+# the per-exercise table (artifacts/grades/exercises.csv). HUB_ASSIGNMENTS="00_welcome ..." limits
+# it to those assignments (notebook stems), e.g. this week's; empty: every assignment.
+HUB_ASSIGNMENTS ?=
 collect: setup
 	$(PY) hub/collect.py --roster "$(HUB_ROSTER)" --out artifacts/submissions --grade \
+	  $(if $(strip $(HUB_ASSIGNMENTS)),--assignments $(HUB_ASSIGNMENTS)) \
 	  --autograders artifacts/autograder --grades artifacts/grades \
 	  --python "$(HUB_DIR)/env/bin/python" --timeout $(TIMEOUT) --memory-mb $(MEMORY_MB)

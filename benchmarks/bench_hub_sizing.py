@@ -1,7 +1,16 @@
 """How big a hub the course needs: memory and CPU of one student's server and kernel, measured.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_hub_sizing.py [--notebooks 00_welcome ...]
-        [--concurrency 1 2 4] [--out benchmarks/results/hub_sizing.json]
+        [--concurrency 1 2 4] [--parallel 1] [--resume] [--out benchmarks/results/hub_sizing.json]
+
+Run it on an idle machine for the wall times (``--parallel 1``, the default: one notebook at a
+time). Peak memory and CPU seconds do not depend on the machine's load, wall times do: every
+wall time is stored with the load average (``os.getloadavg``) at its start and end and the
+kernel's CPU seconds (user + system), so a result measured on a shared machine says so.
+``--parallel N`` measures the per-notebook pass N notebooks at a time (one server each): the
+memory figures are unchanged, the wall times of that pass are then not an idle machine's.
+The JSON is rewritten after every measurement; ``--resume`` keeps the notebooks (and the
+concurrency runs) already in it, so an interrupted run continues where it stopped.
 
 A student's server is a Jupyter server on 127.0.0.1 (as the hub's single-user server runs it,
 one BLAS/torch thread) with the course notebooks; each notebook is opened in a session and its
@@ -9,9 +18,10 @@ code cells executed one by one through the kernel's websocket, as a student runn
 bottom. Measured (psutil, every 0.2 s, the server plus every process under it):
 
 1. per notebook, one student: the peak resident memory (RSS) of server + kernel, and the kernel's
-   CPU seconds and the wall time;
+   CPU seconds and the wall time (with the load average);
 2. the two heaviest notebooks (most kernel CPU seconds) with 1, 2 and 4 students at once (one
-   server each, all started together): the wall time of each run.
+   server each, all started together): the wall time and kernel CPU seconds of each run, with
+   the load average at its start and end.
 
 Derived (the rules are in ``derive``): GiB per student (guarantee and limit), students per core
 for a lab session, and what a class of 100 needs. Everything goes to one JSON file; README's
@@ -113,6 +123,7 @@ def run_notebook(server: Server, name: str) -> dict:
 
     sampler = threading.Thread(target=sample)
     sampler.start()
+    load_start = load()
     start = time.time()
     kernel = Kernel(server.url, server.token, f"{name}.ipynb")
     errors, cpu = 0, 0.0
@@ -129,55 +140,159 @@ def run_notebook(server: Server, name: str) -> dict:
         stop.set()
         sampler.join()
     return {"peak_rss_gib": round(peak[0] / GiB, 3), "kernel_cpu_s": round(cpu, 1),
-            "wall_s": round(wall, 1), "cells_failed": errors}
+            "wall_s": round(wall, 1), "load_average_start": load_start,
+            "load_average_end": load(), "cells_failed": errors}
+
+
+def load() -> list[float]:
+    """The machine's 1-, 5- and 15-minute load averages (processes running or waiting)."""
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def write(out: Path, result: dict) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    tmp.replace(out)
 
 
 def derive(per_notebook: dict, concurrent: dict, cores: int) -> dict:
     """The sizing rules, from the measurements.
 
-    - memory guarantee: the heaviest notebook's peak (server + kernel), rounded up to 0.25 GiB;
-      limit: twice that (a second kernel, or a notebook left open while the next one runs);
-    - students per core: the largest number of students at once whose slowdown of the heaviest
-      notebook (wall time against one student alone) stays at most 1.5, per core of this machine;
+    - memory guarantee: the largest peak of any notebook (server + kernel), rounded up to
+      0.25 GiB; limit: twice that (a second kernel, or a notebook left open while the next runs);
+    - students per core: the largest number k of students at once (of the runs made: 1, 2, 4)
+      whose slowdown of the heaviest notebook against one student alone stays at most 1.5,
+      divided by this machine's cores. The slowdown is the measured mean wall time over the one
+      alone when the machine was otherwise idle (load average below the core count through every
+      run); on a loaded machine the wall times measure the other jobs, so the slowdown is
+      estimated from the measured CPU seconds instead: k kernels of one thread each, needing
+      c_k CPU seconds each, share the cores, so they take at least max(c_1, k c_k / cores)
+      against c_1 alone ("basis" says which);
     - a class of 100: 100 guarantees of memory, 100 / students-per-core cores.
     """
     guarantee = math.ceil(max(r["peak_rss_gib"] for r in per_notebook.values()) * 4) / 4
-    heaviest = max(concurrent, key=lambda n: per_notebook[n]["kernel_cpu_s"])
-    alone = concurrent[heaviest]["1"]["mean_wall_s"]
-    fitting = [int(k) for k, v in concurrent[heaviest].items() if v["mean_wall_s"] <= 1.5 * alone]
-    per_core = max(fitting) / cores
-    return {"memory_guarantee_gib": guarantee, "memory_limit_gib": 2 * guarantee,
-            "cpu_guarantee": round(min(1.0, 1 / per_core), 2), "cpu_limit": 1,
-            "students_per_core": per_core, "class_of_100": {
-                "memory_gib": round(100 * guarantee, 1), "cores": math.ceil(100 / per_core)},
-            "heaviest_notebook": heaviest}
+    sizing = {"memory_guarantee_gib": guarantee, "memory_limit_gib": 2 * guarantee,
+              "heaviest_notebook": max(per_notebook, key=lambda n: per_notebook[n]["kernel_cpu_s"]),
+              "largest_peak_notebook": max(per_notebook,
+                                           key=lambda n: per_notebook[n]["peak_rss_gib"])}
+    measured = [n for n in concurrent if "1" in concurrent[n] and n in per_notebook
+                and "kernel_cpu_s" in concurrent[n]["1"]]
+    if measured:
+        heaviest = max(measured, key=lambda n: per_notebook[n]["kernel_cpu_s"])
+        runs = concurrent[heaviest]
+        idle = all(max(r["load_average_start"][0], r["load_average_end"][0]) < cores
+                   for r in runs.values())
+        mean = {int(k): sum(r["kernel_cpu_s"]) / len(r["kernel_cpu_s"]) for k, r in runs.items()}
+        basis = "wall times on an idle machine" if idle else \
+            "CPU seconds of the concurrency runs (their wall times were measured under load)"
+    else:  # no concurrency run: the one-student CPU seconds, the same for each of k students
+        heaviest, idle = sizing["heaviest_notebook"], False
+        mean = dict.fromkeys((1, 2, 4), per_notebook[heaviest]["kernel_cpu_s"])
+        basis = ("CPU seconds of one student alone, assumed the same for each of k students "
+                 "(no concurrency run in this result: rerun on an idle machine)")
+    if idle:
+        slowdown = {int(k): r["mean_wall_s"] / runs["1"]["mean_wall_s"] for k, r in runs.items()}
+    else:
+        slowdown = {k: max(mean[1], k * c / cores) / mean[1] for k, c in mean.items()}
+    per_core = max(k for k, x in slowdown.items() if x <= 1.5) / cores
+    return sizing | {"cpu_guarantee": round(min(1.0, 1 / per_core), 2), "cpu_limit": 1,
+                     "students_per_core": per_core, "class_of_100": {
+                         "memory_gib": round(100 * guarantee, 1),
+                         "cores": math.ceil(100 / per_core)},
+                     "concurrency_notebook": heaviest,
+                     "slowdown": {str(k): round(x, 2) for k, x in sorted(slowdown.items())},
+                     "basis": basis,
+                     "slowdown_rule": "at most 1.5 x one student alone"}
+
+
+def _without_out(argv: list[str]) -> list[str]:
+    """The command line as recorded: --out (a scratch path while measuring) left out."""
+    kept, skip = [], False
+    for arg in argv:
+        if skip or arg.startswith("--out="):
+            skip = False
+            continue
+        if arg == "--out":
+            skip = True
+            continue
+        kept.append(arg)
+    return kept
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--notebooks", nargs="*", default=None, help="stems (default: all)")
     parser.add_argument("--concurrency", nargs="*", type=int, default=[1, 2, 4])
+    parser.add_argument("--parallel", type=int, default=1,
+                        help="notebooks measured at once in the per-notebook pass (1 on an idle "
+                             "machine; more only changes that pass's wall times)")
+    parser.add_argument("--heavy", nargs="*", default=None,
+                        help="the notebooks of the concurrency runs (default: the two with the "
+                             "most kernel CPU seconds)")
+    parser.add_argument("--no-per-notebook", action="store_true",
+                        help="skip the per-notebook pass (only the concurrency runs of --heavy)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the measurements already in --out")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
-    names = args.notebooks or sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    every = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    names = args.notebooks or every
     started = time.time()
+    old = json.loads(args.out.read_text()) if args.resume and args.out.exists() else {}
+    cores = os.cpu_count()
+    result = {"command": "OMP_NUM_THREADS=1 nice -n 15 .venv/bin/python benchmarks/bench_hub_sizing.py "
+                         + " ".join(_without_out(argv if argv is not None else sys.argv[1:])),
+              "machine": {"cores": cores,
+                          "memory_gib": round(psutil.virtual_memory().total / GiB, 1),
+                          "load_average_at_start": old.get("machine", {}).get(
+                              "load_average_at_start", load())},
+              "notebooks_measured": [], "all_notebooks": False,
+              "idle_server_rss_gib": old.get("idle_server_rss_gib"),
+              "per_notebook": {n: r for n, r in old.get("per_notebook", {}).items() if n in names},
+              "concurrent": old.get("concurrent", {}), "complete": False}
+
+    def save():
+        result["notebooks_measured"] = sorted(result["per_notebook"])
+        result["all_notebooks"] = set(every) <= set(result["per_notebook"])
+        result["machine"]["load_average_at_end"] = load()
+        write(args.out, result)
+
     with tempfile.TemporaryDirectory(prefix="bench-hub-") as work:
         work = Path(work)
-        server = Server(ROOT / "notebooks", work / "one")
-        try:
-            idle = server.rss()
-            per_notebook = {}
-            for name in names:
-                per_notebook[name] = run_notebook(server, name)
-                print(name, per_notebook[name], flush=True)
-        finally:
-            server.stop()
-        heavy = sorted(names, key=lambda n: -per_notebook[n]["kernel_cpu_s"])[:2]
-        concurrent = {}
+        todo = [] if args.no_per_notebook else [n for n in names if n not in result["per_notebook"]]
+        lock = threading.Lock()
+
+        def measure(worker: int, queue: list[str]):
+            server = Server(ROOT / "notebooks", work / f"one-{worker}")
+            try:
+                if result["idle_server_rss_gib"] is None:
+                    result["idle_server_rss_gib"] = round(server.rss() / GiB, 3)
+                while True:
+                    with lock:
+                        if not queue:
+                            return
+                        name = queue.pop(0)
+                    measured = run_notebook(server, name)
+                    with lock:
+                        result["per_notebook"][name] = measured
+                        save()
+                    print(name, measured, flush=True)
+            finally:
+                server.stop()
+
+        if todo:
+            with ThreadPoolExecutor(max_workers=args.parallel) as pool:
+                list(pool.map(lambda w: measure(w, todo), range(min(args.parallel, len(todo)))))
+        per_notebook = result["per_notebook"]
+        heavy = args.heavy or sorted(per_notebook, key=lambda n: -per_notebook[n]["kernel_cpu_s"])[:2]
         for name in heavy:
-            concurrent[name] = {}
+            runs_of = result["concurrent"].setdefault(name, {})
             for k in args.concurrency:
+                if str(k) in runs_of:
+                    continue
                 servers = [Server(ROOT / "notebooks", work / f"{name}-{k}-{i}") for i in range(k)]
+                load_start = load()
                 try:
                     with ThreadPoolExecutor(max_workers=k) as pool:
                         runs = list(pool.map(lambda s, name=name: run_notebook(s, name), servers))
@@ -185,21 +300,20 @@ def main(argv=None) -> int:
                     for s in servers:
                         s.stop()
                 walls = [r["wall_s"] for r in runs]
-                concurrent[name][str(k)] = {"wall_s": walls,
-                                            "mean_wall_s": round(sum(walls) / k, 1)}
-                print(name, k, concurrent[name][str(k)], flush=True)
-    cores = os.cpu_count()
-    result = {"command": "OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_hub_sizing.py "
-                         + " ".join(argv if argv is not None else sys.argv[1:]),
-              "machine": {"cores": cores, "memory_gib": round(psutil.virtual_memory().total / GiB, 1),
-                          "load_average_at_end": [round(x, 2) for x in os.getloadavg()]},
-              "notebooks_measured": names, "all_notebooks": len(names) == len(
-                  list((ROOT / "notebooks").glob("*.ipynb"))),
-              "idle_server_rss_gib": round(idle / GiB, 3), "per_notebook": per_notebook,
-              "concurrent": concurrent, "sizing": derive(per_notebook, concurrent, cores),
-              "seconds": round(time.time() - started)}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+                runs_of[str(k)] = {"wall_s": walls, "mean_wall_s": round(sum(walls) / k, 1),
+                                   "kernel_cpu_s": [r["kernel_cpu_s"] for r in runs],
+                                   "load_average_start": load_start, "load_average_end": load(),
+                                   "cells_failed": sum(r["cells_failed"] for r in runs)}
+                save()
+                print(name, k, runs_of[str(k)], flush=True)
+    if not result["per_notebook"]:
+        save()
+        return 0
+    result["sizing"] = derive(result["per_notebook"], result["concurrent"], cores)
+    result["complete"] = result["all_notebooks"] and all(
+        str(k) in result["concurrent"].get(n, {}) for n in heavy for k in (1, 2, 4))
+    result["seconds"] = round(time.time() - started) + old.get("seconds", 0)
+    save()
     print(json.dumps(result["sizing"], indent=2))
     return 0
 

@@ -45,12 +45,13 @@ singleuser:
     name: REGISTRY.EXAMPLE.EDU/ilcourse-student
     tag: "2026.12"
   defaultUrl: /lab
-  # Figures from benchmarks/results/hub_sizing.json: the guarantee is the measured peak of one
-  # student's server and kernel (the heaviest notebook), the limit leaves room for a second kernel.
+  # Figures from benchmarks/results/hub_sizing.json (every notebook measured): the guarantee is the
+  # largest peak of one student's server and kernel, rounded up; the limit leaves room for a second
+  # kernel. CPU: one thread per kernel; the guarantee follows the students per core of the JSON.
   # (G here is GiB: KubeSpawner's byte suffixes are powers of 1024.)
   memory:
-    guarantee: 0.75G
-    limit: 1.5G
+    guarantee: 1G
+    limit: 2G
   cpu:
     guarantee: 1.0
     limit: 1

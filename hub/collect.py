@@ -1,7 +1,8 @@
 """Collect the students' notebooks from their homes, grade them as an unprivileged user, give back.
 
     python hub/collect.py --roster hub/roster.csv --homes /home --out artifacts/submissions \
-        [--grade --autograders artifacts/autograder --grades artifacts/grades --grader ilgrader]
+        [--assignments 00_welcome ...] [--grade --autograders artifacts/autograder \
+        --grades artifacts/grades --grader ilgrader]
 
 1. **Collect** (as root, who can read every home): every notebook of the course tree in each
    student's home that belongs to an assignment (otter metadata) is copied to
@@ -42,15 +43,23 @@ def assignment_of(path: Path) -> str | None:
         return None
 
 
-def collect(students, homes: dict[str, Path], out: Path) -> dict[str, list[Path]]:
-    """Copy each student's assignment notebooks to ``out/<student>/``; {student: copies}."""
+def collect(students, homes: dict[str, Path], out: Path,
+            assignments=None) -> dict[str, list[Path]]:
+    """Copy each student's assignment notebooks to ``out/<student>/``; {student: copies}.
+
+    ``assignments``: the assignment names (notebook stems) to collect, e.g. this week's; None
+    collects every notebook that belongs to an assignment.
+    """
     shutil.rmtree(out, ignore_errors=True)
+    wanted = None if assignments is None else set(assignments)
     copied = {}
     for student in students:
         notebooks = sorted((homes[student] / TREE / "notebooks").glob("*.ipynb"))
         copied[student] = []
         for nb in notebooks:
             if nb.is_symlink() or assignment_of(nb) is None:  # a symlink could point anywhere
+                continue
+            if wanted is not None and assignment_of(nb) not in wanted:
                 continue
             (out / student).mkdir(parents=True, exist_ok=True)
             shutil.copyfile(nb, out / student / nb.name)
@@ -153,6 +162,8 @@ def main(argv=None) -> int:
     parser.add_argument("--homes", type=Path, default=None,
                         help="folder of the homes (default: each account's home)")
     parser.add_argument("--out", type=Path, default=ROOT / "artifacts" / "submissions")
+    parser.add_argument("--assignments", nargs="*", default=None,
+                        help="the assignments (notebook stems) to collect; default: every one")
     parser.add_argument("--grade", action="store_true")
     parser.add_argument("--autograders", type=Path, default=ROOT / "artifacts" / "autograder")
     parser.add_argument("--grades", type=Path, default=ROOT / "artifacts" / "grades")
@@ -164,7 +175,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     students = [n for n, role in read_roster(args.roster).items() if role == "student"]
     homes = {s: (args.homes / s if args.homes else Path(pwd.getpwnam(s).pw_dir)) for s in students}
-    copied = collect(students, homes, args.out)
+    copied = collect(students, homes, args.out, args.assignments or None)
     print(f"collected {sum(map(len, copied.values()))} notebook(s) of {len(students)} student(s) "
           f"-> {args.out}")
     if args.grade:

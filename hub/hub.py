@@ -36,6 +36,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 HUB = ROOT / "hub"
+sys.path.insert(0, str(HUB))
+import cgroup  # noqa: E402 - hub/cgroup.py
+
 CONFIG = HUB / "jupyterhub_config.py"
 PROXY = HUB / "node_modules" / ".bin" / "configurable-http-proxy"
 STUDENT_LOCK = ROOT / "requirements" / "student.lock"
@@ -48,7 +51,9 @@ ROLES = ("student", "ta", "instructor")
 DEFAULTS = {
     "url": "http://127.0.0.1:8000",   # a lab's LAN: https://0.0.0.0:443 with --ssl-cert/--ssl-key
     "hub_port": 8081, "proxy_api_port": 8001,
-    "mem_mb": 4096,                   # address space per student (server + kernels each)
+    "mem_mb": 4096,                   # memory per student: cgroup v2 memory.max where writable,
+                                      # else address space per process (prlimit --as)
+    "memory_cap": "auto",             # auto (cgroup v2 if writable, else prlimit), prlimit
     "threads": 1,                     # BLAS/OpenMP/torch threads per kernel
     "idle_timeout": 3600,             # seconds without activity before a server is stopped
     "start_timeout": 120,
@@ -162,18 +167,54 @@ def publish_tree(tree: Path, repo: Path, message: str = "course material") -> Pa
     return repo
 
 
-def build_env(env: Path, mode: str = "install") -> Path:
+def lock_python_problems(base: str, lock: Path = STUDENT_LOCK) -> list[str]:
+    """The pins of ``lock`` whose Requires-Python the interpreter ``base`` does not satisfy
+    (read from this checkout's installed copies of the same pins; the lock equals them)."""
+    import importlib.metadata
+
+    from packaging.specifiers import SpecifierSet
+
+    version = subprocess.run([base, "-c", "import platform; print(platform.python_version())"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    problems = []
+    for line in lock.read_text().splitlines():
+        name, sep, pinned = line.split("#")[0].strip().partition("==")
+        if not sep:
+            continue
+        try:
+            dist = importlib.metadata.distribution(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+        needs = dist.metadata.get("Requires-Python")
+        if dist.version == pinned and needs and version not in SpecifierSet(needs):
+            problems.append(f"{name}=={pinned} requires Python {needs}, {base} is {version}")
+    return problems
+
+
+def build_env(env: Path, mode: str = "install", package: Path | None = None,
+              base_python: str | None = None) -> Path:
     """The students' Python environment, with an interpreter every account can run.
 
-    ``install``: a venv from Debian's /usr/bin/python3 with the student lock and requirements/hub.txt
-    (what students get; the slow, real one). ``overlay``: a venv whose site-packages point at this
+    ``install``: a venv from ``base_python`` (Debian's /usr/bin/python3 by default) with the student
+    lock and requirements/hub.txt, then the course package from ``package`` (the published student
+    tree; not editable, without its dependencies: the lock pinned them), as deploy/image's
+    postBuild does for the cluster's image (what students get; the slow, real one). The base
+    interpreter must satisfy every pin's Requires-Python (checked first: Debian 12's 3.11.2 is
+    older than some pins need) and be runnable by every account (not under a mode-700 home).
+    ``overlay``: a venv whose site-packages point at this
     checkout's .venv (same Python minor version): seconds instead of minutes, for the tests and a
     quick look; it needs this checkout's .venv to be readable by the students' accounts.
     """
     python = env / "bin" / "python"
     if python.exists():
         return env
-    base = shutil.which("python3", path="/usr/bin") or sys.executable
+    base = base_python or shutil.which("python3", path="/usr/bin") or sys.executable
+    lock = STUDENT_LOCK if STUDENT_LOCK.is_file() else ROOT / "requirements" / "lock.txt"
+    if mode == "install":
+        problems = lock_python_problems(base, lock)
+        if problems:
+            raise ValueError(f"{base} cannot install {lock.name}: " + "; ".join(problems)
+                             + " (give a newer interpreter every account can run: --python)")
     subprocess.run([base, "-m", "venv", str(env)], check=True)
     site = next((env / "lib").glob("python3.*")) / "site-packages"
     if mode == "overlay":
@@ -184,9 +225,11 @@ def build_env(env: Path, mode: str = "install") -> Path:
             (env / sub).parent.mkdir(parents=True, exist_ok=True)
             (env / sub).symlink_to(Path(sys.prefix) / sub)
     else:
-        lock = STUDENT_LOCK if STUDENT_LOCK.is_file() else ROOT / "requirements" / "lock.txt"
         subprocess.run([str(python), "-m", "pip", "install", "--quiet", "-r", str(lock), "-r",
                         str(HUB_REQUIREMENTS)], check=True)
+        if package is not None:  # a kernel in ~/course/notebooks must import ilcourse
+            subprocess.run([str(python), "-m", "pip", "install", "--quiet", "--no-deps",
+                            str(package)], check=True)
     subprocess.run(["chmod", "-R", "a+rX", str(env)], check=True)
     return env
 
@@ -226,7 +269,12 @@ def hub_settings(overrides: dict, roster: dict[str, str], state: Path, repo: Pat
         return path.read_text().strip()
 
     chosen = {k: v for k, v in overrides.items() if v is not None}
+    cap = chosen.get("memory_cap", DEFAULTS["memory_cap"])
+    if cap not in ("auto", "prlimit"):
+        raise ValueError(f"memory_cap must be 'auto' or 'prlimit', got {cap!r}")
+    base, why = cgroup.find() if cap == "auto" else (None, "prlimit chosen")
     return {**DEFAULTS, "ssl_cert": None, "ssl_key": None, "environment": {}, **chosen,
+            "cgroup": str(cgroup.prepare(base)) if base is not None else None, "cgroup_why": why,
             "roster": roster, "proxy": str(PROXY), "proxy_token": secret("proxy_token"),
             "service_token": secret("service_token"), "course_repo": str(repo),
             "singleuser_env": str(env)}
@@ -247,11 +295,18 @@ def start(args) -> int:
     create_accounts(roster, args.homes.resolve(), state)
     repo = publish_tree(args.tree.resolve(), (args.public / "course").resolve())
     trust_repo(roster, repo)
-    env = build_env((args.public / "env").resolve(), args.env_mode)
+    try:
+        env = build_env((args.public / "env").resolve(), args.env_mode, package=repo,
+                        base_python=args.python)
+    except ValueError as err:
+        sys.exit(f"make hub: {err}")
     overrides = {k: v for k, v in vars(args).items() if k in DEFAULTS or k.startswith("ssl_")}
     settings = hub_settings(overrides, roster, state, repo, env)
     for notebook, link in links(settings["url"], repo).items():
         print(f"{notebook}: {link}")
+    print(f"memory cap per student, {settings['mem_mb']} MB: "
+          + ("cgroup v2 memory.max" if settings["cgroup"] else "prlimit --as (address space)")
+          + f" ({settings['cgroup_why']})")
     print(f"passwords of new accounts: {state / 'passwords.csv'} (root only)")
     cmd, environ = hub_command(state, settings)
     # Its own process group: Ctrl-C or a SIGTERM to this command reaches the hub, the proxy and
@@ -276,6 +331,8 @@ def main(argv=None) -> int:
     p.add_argument("--hub-port", type=int, default=None)
     p.add_argument("--proxy-api-port", type=int, default=None)
     p.add_argument("--mem-mb", type=int, default=None)
+    p.add_argument("--memory-cap", choices=("auto", "prlimit"), default=None,
+                   help="auto: a cgroup v2 memory.max per student where writable, else prlimit")
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--idle-timeout", type=int, default=None)
     p.add_argument("--ssl-cert", default=None)
@@ -284,6 +341,8 @@ def main(argv=None) -> int:
     p.add_argument("--public", type=Path, default=Path("/srv/ilcourse-hub"))
     p.add_argument("--homes", type=Path, default=Path("/home"))
     p.add_argument("--env-mode", choices=("install", "overlay"), default="install")
+    p.add_argument("--python", default=None,
+                   help="the interpreter of the students' venv (default /usr/bin/python3)")
     p = sub.add_parser("links")
     p.add_argument("--url", default=DEFAULTS["url"])
     p.add_argument("--repo", type=Path, required=True)

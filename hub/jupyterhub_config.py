@@ -12,14 +12,22 @@ there, in one place); this file only turns them into JupyterHub's traits. Read b
   also hub admins.
 - Where students work: each is their own OS user (the local-process spawner switches to that
   account), in their own home (mode 700), from the single-user environment of ``hub/hub.py``.
-- Limits per student: an address-space cap (``prlimit --as``) on the server and so on every
-  kernel it starts, one BLAS/OpenMP/torch thread, idle servers stopped by jupyterhub-idle-culler.
+- Limits per student: a memory cap (a cgroup v2 ``memory.max`` per student where the hub can
+  write one, hub/cgroup.py; else an address-space cap, ``prlimit --as``, on the server and so on
+  every kernel it starts), one BLAS/OpenMP/torch thread, idle servers stopped by
+  jupyterhub-idle-culler.
 """
 
 import json
 import os
 import shutil
 import sys
+from pathlib import Path
+
+from jupyterhub.spawner import LocalProcessSpawner
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import cgroup  # noqa: E402 - hub/cgroup.py
 
 c = get_config()  # noqa: F821 - JupyterHub's config loader defines get_config
 
@@ -79,17 +87,39 @@ c.JupyterHub.services = [
 ]
 
 # --- where each student works: their own OS user, their own home -------------------------------
-c.JupyterHub.spawner_class = "jupyterhub.spawner.LocalProcessSpawner"
+memory_bytes = int(settings["mem_mb"]) * 2**20
+cgroup_parent = Path(settings["cgroup"]) if settings.get("cgroup") else None
+
+
+class CappedSpawner(LocalProcessSpawner):
+    """The local-process spawner, with each student's server moved into their own cgroup
+    (memory.max) right after it starts, when hub/hub.py found a writable cgroup v2."""
+
+    async def start(self):
+        url = await super().start()
+        if cgroup_parent is not None:
+            cgroup.cap(cgroup_parent, self.user.name, self.pid, memory_bytes)
+        return url
+
+    async def stop(self, now=False):
+        await super().stop(now=now)
+        if cgroup_parent is not None:
+            cgroup.release(cgroup_parent, self.user.name)
+
+
+c.JupyterHub.spawner_class = CappedSpawner
 c.Spawner.notebook_dir = "~"
 c.Spawner.default_url = "/lab"
 c.Spawner.start_timeout = settings["start_timeout"]
 c.Spawner.http_timeout = settings["start_timeout"]
 python = os.path.join(settings["singleuser_env"], "bin", "python")
 prlimit = shutil.which("prlimit") or "/usr/bin/prlimit"
-# The cap binds the server and every kernel it starts (rlimits are inherited); the local-process
-# spawner ignores mem_limit, so this is the memory limit that holds here.
-c.Spawner.cmd = [prlimit, f"--as={int(settings['mem_mb']) * 2**20}", "--",
-                 python, "-m", "jupyterhub.singleuser"]
+if cgroup_parent is not None:  # the cgroup caps resident memory over server + kernels
+    c.Spawner.cmd = [python, "-m", "jupyterhub.singleuser"]
+else:
+    # The fallback: rlimits are inherited, so the cap binds the server and every kernel it
+    # starts (per process, address space: a torch kernel maps more than it touches).
+    c.Spawner.cmd = [prlimit, f"--as={memory_bytes}", "--", python, "-m", "jupyterhub.singleuser"]
 threads = str(settings["threads"])
 c.Spawner.environment = {
     # One student cannot take every core: numpy/BLAS, OpenMP and torch read these at import.

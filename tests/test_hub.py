@@ -1,17 +1,23 @@
 """`make hub` end to end: a JupyterHub on loopback, five students as five OS users, each working in
-their own server, collected, graded as an unprivileged user, isolated, capped and cleaned up.
+their own server on the real student course tree, collected, graded as an unprivileged user,
+isolated, capped and cleaned up.
 
 One hub for the module (hub/hub.py, hub/jupyterhub_config.py), on ports the test picks, in a
-temporary folder: the hub's state (database, secrets, the instructor's solutions and autograder,
-mode 700), the published student tree (a git repository) and the homes. The student tree is the
-release of the grading fixture (tests/fixtures/grading), two numpy exercises, so kernels start in
-seconds. Every request goes to 127.0.0.1. The five students answer differently (both exercises
-right; the first only; the second only; nothing; a wrong answer plus a cell that raises), through
-their own server's contents API with their own token, and run the notebook in their own kernel.
+temporary folder: the hub's state (database, secrets, and the instructor's side of the release:
+solutions and autograders, mode 700), the published student tree (a git repository) and the homes.
+The student tree is what `make student-repo DEST=dir` writes (grading/release.py --student-repo,
+the command the Makefile runs, every notebook of notebooks/), built while the hub starts. Every
+request goes to 127.0.0.1. The five students answer the exercises of two real notebooks (00's
+and 01's, one exercise each, the course's two cheapest to run and grade) with the course's own
+right and wrong answers (grading/right_answers/, grading/wrong_answers/): both right; the first
+only; the second only; nothing; a wrong answer plus a cell that raises. They save them through
+their own server's contents API with their own token and run them in their own kernel; the
+real grader (otter's autograders of that release) scores them.
 """
 
 import json
 import os
+import runpy
 import shutil
 import signal
 import socket
@@ -29,11 +35,9 @@ from pathlib import Path
 import nbformat
 import psutil
 import pytest
-from conftest import skip_or_fail
+from conftest import load_grading_module, skip_or_fail
 
 ROOT = Path(__file__).resolve().parents[1]
-FIXTURES = ROOT / "tests" / "fixtures" / "grading"
-FIXTURE = FIXTURES / "grading_fixture.ipynb"
 sys.path.insert(0, str(ROOT / "hub"))
 
 pytestmark = pytest.mark.integration
@@ -48,28 +52,44 @@ for tool in ("useradd", "userdel", "prlimit", "setpriv", "git"):
 try:
     import jupyterhub  # noqa: F401
     import nbgitpuller  # noqa: F401
+    import otter  # noqa: F401 - the release and the grader
     import tornado.websocket  # noqa: F401 - hub/kernel_client.py drives kernels with it
 except ImportError:
-    skip_or_fail("jupyterhub / nbgitpuller are not installed (pip install -r requirements/hub.txt)")
+    skip_or_fail("jupyterhub / nbgitpuller / otter are not installed "
+                 "(pip install -r requirements/hub.txt, pip install -e '.[grading]')")
 
+import cgroup  # noqa: E402 - hub/cgroup.py
 import collect as collect_py  # noqa: E402 - hub/collect.py
 from kernel_client import Kernel, request  # noqa: E402 - hub/kernel_client.py
 
 import hub as hub_py  # noqa: E402 - hub/hub.py
 
-MEM_MB = 3000  # a student's cap in the test: the fixture's kernel (numpy, otter) fits in it
+grade_py = load_grading_module("grade")
+
+# Time limits are generous (a loaded machine is slow); they bound a hang, they time nothing.
+MEM_MB = 4096  # a student's cap in the test (make hub's default): torch's kernel fits in it
 GRADE_MB = 4096  # make grade's default limit per submission (otter's kernel needs more than 1.5 GB)
-RIGHT = {
-    "discounted_return": "return float(np.sum(gamma ** np.arange(len(rewards)) * np.asarray(rewards, "
-                         "float)))",
-    "squared_error": "return float(((np.asarray(target) - np.asarray(pred)) ** 2).sum(axis=1).mean())",
-}
-WRONG = {"discounted_return": "return float(np.sum(rewards))"}
-# student index -> (answers, an extra cell after the set-up cell)
-PLANS = [(RIGHT, None), ({"discounted_return": RIGHT["discounted_return"]}, None),
-         ({"squared_error": RIGHT["squared_error"]}, None), ({}, None),
-         (WRONG, "raise RuntimeError('a cell that raises')")]
-EXPECTED = [(2, 2), (2, 0), (0, 2), (0, 0), (0, 0)]  # (discounted_return, squared_error) points
+# The two exercises, in the order of a score vector: (notebook stem, question name).
+EXERCISES = [("00_welcome", "train_linear_bc"), ("01_tasks_and_experts", "forward_recursion")]
+STEMS = [stem for stem, _ in EXERCISES]
+
+
+def course_answers(kind: str, stem: str, question: str) -> dict[str, str]:
+    """{label: the complete answer cell} of grading/<kind>_answers/<stem>.py for one question."""
+    module = runpy.run_path(str(ROOT / "grading" / f"{kind}_answers" / f"{stem}.py"))
+    return module[f"{kind.upper()}_ANSWERS"][question]
+
+
+RIGHT = {stem: next(iter(course_answers("right", stem, q).values())) for stem, q in EXERCISES}
+# A wrong answer of the first exercise that does not call the package (its own class of mistake).
+WRONG_LABEL, WRONG_FIRST = next((label, source) for label, source in course_answers(
+    "wrong", *EXERCISES[0]).items() if label.startswith("[missing-term]"))
+# student index -> ({stem: answer cell}, an extra cell after the set-up cell)
+PLANS = [({STEMS[0]: RIGHT[STEMS[0]], STEMS[1]: RIGHT[STEMS[1]]}, None),
+         ({STEMS[0]: RIGHT[STEMS[0]]}, None),
+         ({STEMS[1]: RIGHT[STEMS[1]]}, None),
+         ({}, None),
+         ({STEMS[0]: WRONG_FIRST}, "raise RuntimeError('a cell that raises')")]
 
 
 def free_port() -> int:
@@ -78,15 +98,33 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def answered(student: dict, answers: dict, extra_cell=None) -> nbformat.NotebookNode:
+def answer_cell(nb) -> int:
+    """The index of the exercise's answer cell in a student notebook: the cell that defines the
+    function the course's right answer defines."""
+    function = next(line.split("(")[0][4:] for line in RIGHT[nb.metadata["otter"]["assignment_name"]]
+                    .splitlines() if line.startswith("def "))
+    (index,) = [i for i, c in enumerate(nb.cells)
+                if c.cell_type == "code" and c.source.lstrip().startswith(f"def {function}(")]
+    return index
+
+
+def answered(student: dict, answer: str | None, extra_cell=None) -> nbformat.NotebookNode:
+    """The student's notebook with its answer cell replaced by ``answer`` (None: left as
+    released) and ``extra_cell`` inserted right after the set-up cell."""
     nb = nbformat.from_dict(student)
-    for cell in nb.cells:
-        for function, body in answers.items():
-            if cell.cell_type == "code" and cell.source.startswith(f"def {function}("):
-                cell.source = cell.source.replace("\n    ...", "\n    " + body)
+    if answer is not None:
+        nb.cells[answer_cell(nb)].source = answer
     if extra_cell:
-        nb.cells.insert(3, nbformat.v4.new_code_cell(extra_cell))
+        setup = next(i for i, c in enumerate(nb.cells) if c.cell_type == "code")
+        nb.cells.insert(setup + 1, nbformat.v4.new_code_cell(extra_cell))
     return nb
+
+
+def cells_to_run(nb) -> list[str]:
+    """The code cells a student runs for the exercise: from the top to its last check."""
+    code = [c.source for c in nb.cells if c.cell_type == "code"]
+    last = max(i for i, source in enumerate(code) if "grader.check(" in source)
+    return code[:last + 1]
 
 
 @pytest.fixture(scope="module")
@@ -105,24 +143,22 @@ def hub():
     tag = uuid.uuid4().hex
     procs, hub_proc = [], None
     try:
-        # The instructor's side: the release of the fixture (solutions, autograder) stays in state/.
-        # It runs while the hub starts (otter assign takes a while); the tree is published after.
-        release = state / "release"
+        # The instructor's side: `make student-repo`'s release (solutions, autograders) stays in
+        # state/; the student tree it writes is published once it is done. It runs while the hub
+        # starts and the servers spawn (otter assign on every exercise notebook takes a while).
+        release, tree = state / "release", state / "tree"
         releasing = subprocess.Popen(
-            [sys.executable, str(ROOT / "grading" / "release.py"), "--notebooks", str(FIXTURES),
-             "--out", str(release), "--right-answers", str(FIXTURES / "right_answers")],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            [sys.executable, str(ROOT / "grading" / "release.py"), "--notebooks",
+             str(ROOT / "notebooks"), "--out", str(release), "--workers", "2", "--student-repo",
+             str(tree)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            env=os.environ | {"MPLBACKEND": "Agg", "OMP_NUM_THREADS": "1"})
         procs.append(releasing)
-        shutil.copy(FIXTURE, state / "solutions.ipynb")
-        tree = state / "tree"
-        (tree / "notebooks").mkdir(parents=True)
-        (tree / "README.md").write_text("The course, as students get it.\n")
         roster = {**dict.fromkeys(students, "student"), instructor: "instructor"}
         with open(state / "roster.csv", "w") as f:
             f.write("username,role\n" + "".join(f"{n},{r}\n" for n, r in roster.items()))
         roster = hub_py.read_roster(state / "roster.csv")
         hub_py.create_accounts(roster, homes, state)
-        repo = hub_py.publish_tree(tree, public / "course")
+        repo = public / "course"  # published below, once the release has written the tree
         hub_py.trust_repo(roster, repo)
         env = hub_py.build_env(public / "env", "overlay")
         url = f"http://127.0.0.1:{free_port()}"
@@ -132,14 +168,14 @@ def hub():
              # session's (tests/leftovers.py) so that its check sees them too.
              "environment": {"ILCOURSE_HUB_TEST": tag, **{k: v for k, v in os.environ.items()
                                                           if k == "ILCOURSE_TEST_SESSION"}},
-             "start_timeout": 150},
+             "start_timeout": 300},
             roster, state, repo, env)
         cmd, environ = hub_py.hub_command(state, settings)
         log = open(base / "hub.log", "w")
         hub_proc = subprocess.Popen(cmd, env=environ | {"ILCOURSE_HUB_TEST": tag}, cwd=state,
                                     stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         token = settings["service_token"]
-        deadline = time.time() + 90
+        deadline = time.time() + 180
         while True:
             try:
                 request(f"{url}/hub/api/", token, timeout=5)
@@ -154,15 +190,15 @@ def hub():
 
         def spawn(name):
             try:
-                request(f"{url}/hub/api/users/{name}/server", token, "POST", {}, timeout=180)
+                request(f"{url}/hub/api/users/{name}/server", token, "POST", {}, timeout=300)
             except urllib.error.HTTPError as err:
                 assert err.code in (201, 202), err.read().decode()
-            deadline = time.time() + 180
+            deadline = time.time() + 300
             while time.time() < deadline:
                 user = request(f"{url}/hub/api/users/{name}", token)
                 if user["servers"].get("", {}).get("ready"):
                     return request(f"{url}/hub/api/users/{name}/tokens", token, "POST",
-                                   {"expires_in": 900, "note": "test"})["token"]
+                                   {"expires_in": 3600, "note": "test"})["token"]
                 time.sleep(1)
             raise AssertionError(f"{name}'s server did not start:\n"
                                  + (base / "hub.log").read_text()[-4000:])
@@ -170,9 +206,9 @@ def hub():
         with ThreadPoolExecutor(max_workers=5) as pool:  # every server starts at the same time
             tokens = dict(zip(students, pool.map(spawn, students)))
         print(f"5 servers up after {time.time() - started:.0f} s")
-        output, _ = releasing.communicate(timeout=300)
-        assert releasing.returncode == 0, output
-        shutil.copy(release / "student" / FIXTURE.name, tree / "notebooks" / FIXTURE.name)
+        output, _ = releasing.communicate(timeout=1800)
+        assert releasing.returncode == 0, output[-4000:]
+        assert (tree / ".ilcourse-student-tree").is_file(), "not make student-repo's tree"
         hub_py.publish_tree(tree, repo, "the release")
         print(f"released after {time.time() - started:.0f} s")
         yield {"url": url, "token": token, "students": students, "instructor": instructor,
@@ -206,33 +242,41 @@ def pull(hub, name):
                                     "targetpath": collect_py.TREE})
     req = urllib.request.Request(f"{server(hub, name)}/git-pull/api?{query}",
                                  headers={"Authorization": f"token {hub['tokens'][name]}"})
-    with urllib.request.urlopen(req, timeout=120) as r:
+    with urllib.request.urlopen(req, timeout=300) as r:
         events = [json.loads(line[5:]) for line in r.read().decode().splitlines()
                   if line.startswith("data:")]
     assert events and events[-1]["phase"] == "finished", events[-3:]
     return events
 
 
-NB_PATH = f"{collect_py.TREE}/notebooks/{FIXTURE.name}"
+def nb_path(stem: str) -> str:
+    """A notebook's path in a student's home (where nbgitpuller puts the tree)."""
+    return f"{collect_py.TREE}/notebooks/{stem}.ipynb"
 
 
 @pytest.fixture(scope="module")
 def worked(hub):
-    """Each student pulls, answers through their own contents API and runs it in their own kernel."""
+    """Each student pulls, answers through their own contents API and runs it in their own kernel
+    (one kernel per notebook, as JupyterLab opens one per notebook)."""
     def work(i, name):
         pull(hub, name)
-        token, api = hub["tokens"][name], f"{server(hub, name)}/api/contents/{NB_PATH}"
-        model = request(api, token)
+        token = hub["tokens"][name]
         answers, extra = PLANS[i]
-        nb = answered(model["content"], answers, extra)
-        request(api, token, "PUT", {"type": "notebook", "format": "json", "content": nb})
-        kernel = Kernel(server(hub, name), token, NB_PATH)
-        statuses = [kernel.run(c.source)["status"] for c in nb.cells if c.cell_type == "code"]
-        return kernel, statuses
+        kernels, statuses = {}, {}
+        for stem in STEMS:
+            api = f"{server(hub, name)}/api/contents/{nb_path(stem)}"
+            nb = answered(request(api, token)["content"], answers.get(stem),
+                          extra if stem in answers else None)
+            request(api, token, "PUT", {"type": "notebook", "format": "json", "content": nb})
+            kernels[stem] = Kernel(server(hub, name), token, nb_path(stem))
+            statuses[stem] = [kernels[stem].run(source, timeout=900)["status"]
+                              for source in cells_to_run(nb)]
+        return kernels, statuses
 
     with ThreadPoolExecutor(max_workers=5) as pool:
         done = list(pool.map(work, range(5), hub["students"]))
-    return {name: {"kernel": k, "statuses": s} for name, (k, s) in zip(hub["students"], done)}
+    print(f"5 students worked after {time.time() - hub['started']:.0f} s")
+    return {name: {"kernels": k, "statuses": s} for name, (k, s) in zip(hub["students"], done)}
 
 
 def test_hub_listens_on_loopback_and_the_roster_is_the_only_way_in(hub):
@@ -265,87 +309,147 @@ def test_each_student_runs_as_their_own_os_user_with_limits(hub):
                  and (p.info["environ"] or {}).get("ILCOURSE_HUB_TEST") == hub["tag"]]
         assert found, f"no process of {name} carries the test's tag (pid {pid})"
         for p in found:
-            limits = Path(f"/proc/{p.pid}/limits").read_text().splitlines()
-            (address_space,) = [line.split()[4] for line in limits if "address space" in line]
-            assert int(address_space) == MEM_MB * 2**20, limits
+            if hub["settings"]["cgroup"]:  # a writable cgroup v2: memory.max of their own cgroup
+                group = Path(hub["settings"]["cgroup"]) / name
+                assert f"/{name}\n" in Path(f"/proc/{p.pid}/cgroup").read_text()
+                assert int((group / "memory.max").read_text()) == MEM_MB * 2**20
+            else:  # the fallback, and why (hub/cgroup.py: this machine has no writable v2 memory)
+                assert hub["settings"]["cgroup_why"] == cgroup.find()[1]
+                limits = Path(f"/proc/{p.pid}/limits").read_text().splitlines()
+                (address_space,) = [line.split()[4] for line in limits if "address space" in line]
+                assert int(address_space) == MEM_MB * 2**20, limits
             assert p.environ()["OMP_NUM_THREADS"] == "1"
         assert oct(os.stat(hub["homes"] / name).st_mode & 0o777) == "0o700"
 
 
+def test_the_students_pulled_make_student_repos_tree(hub, worked):
+    """What nbgitpuller brought into each home is the student tree, notebook for notebook."""
+    published = sorted(p.name for p in (hub["repo"] / "notebooks").glob("*.ipynb"))
+    assert published == sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
+    for name in hub["students"]:
+        home = hub["homes"] / name / collect_py.TREE
+        assert sorted(p.name for p in (home / "notebooks").glob("*.ipynb")) == published
+        assert (home / ".ilcourse-student-tree").is_file()
+        assert not (home / "grading").exists(), "an instructor folder reached a student"
+
+
 def test_answers_saved_by_each_student_and_run_in_their_kernel(hub, worked):
     for i, name in enumerate(hub["students"]):
-        path = hub["homes"] / name / NB_PATH
-        assert path.owner() == name, "the student's server, not root, wrote the notebook"
-        statuses = worked[name]["statuses"]
-        if PLANS[i][1]:  # the cell that raises
-            assert "error" in statuses
-        else:
-            assert set(statuses) == {"ok"}, statuses
+        answers, extra = PLANS[i]
+        for stem in STEMS:
+            path = hub["homes"] / name / nb_path(stem)
+            assert path.owner() == name, "the student's server, not root, wrote the notebook"
+            statuses = worked[name]["statuses"][stem]
+            if extra and stem in answers:  # the cell that raises
+                assert "error" in statuses
+            elif stem in answers:
+                assert set(statuses) == {"ok"}, (name, stem, statuses)
+            else:  # unanswered: the exercise's function body is `...`; its checks fail, not crash
+                assert statuses[0] == "ok", (name, stem, statuses)
 
 
 def test_isolation_from_a_students_kernel(hub, worked):
     a, b = hub["students"][:2]
-    kernel = worked[a]["kernel"]
-    targets = {"b_notebook": hub["homes"] / b / NB_PATH, "hub_db": hub["state"] / "jupyterhub.sqlite",
-               "solutions": hub["state"] / "solutions.ipynb",
-               "autograder": hub["release"] / "autograder" / f"{FIXTURE.stem}.zip"}
+    stem = STEMS[0]
+    kernel = worked[a]["kernels"][stem]
+    targets = {"b_notebook": hub["homes"] / b / nb_path(stem),
+               "hub_db": hub["state"] / "jupyterhub.sqlite",
+               "solutions": hub["release"] / "otter" / stem / "autograder" / f"{stem}.ipynb",
+               "autograder": hub["release"] / "autograder" / f"{stem}.zip"}
     for what, path in targets.items():
         assert path.exists(), what
         reply = kernel.run(f"open({str(path)!r}, 'rb').read(1)")
         assert reply["ename"] == "PermissionError", (what, reply)
-    own = kernel.run(f"print(len(open({str(hub['homes'] / a / NB_PATH)!r}).read()) > 0)")
+    own = kernel.run(f"print(len(open({str(hub['homes'] / a / nb_path(stem))!r}).read()) > 0)")
     assert own["status"] == "ok" and own["stdout"].strip() == "True", own
 
 
 def test_memory_cap_fails_one_kernel_and_the_others_keep_running(hub, worked):
-    a, b = hub["students"][:2]
-    big = kernel_reply = worked[a]["kernel"].run(f"x = bytearray({2 * MEM_MB} * 2**20)")
-    assert big["ename"] == "MemoryError", kernel_reply
-    assert worked[a]["kernel"].run("print(6 * 7)")["stdout"].strip() == "42"  # A's kernel lives
+    a = hub["students"][0]
+    kernel = worked[a]["kernels"][STEMS[0]]
+    if hub["settings"]["cgroup"]:  # past memory.max the kernel's allocation is OOM-killed
+        events = Path(hub["settings"]["cgroup"]) / a / "memory.events"
+        before = int(dict(line.split() for line in events.read_text().splitlines())["oom_kill"])
+        try:
+            kernel.run(f"x = bytearray({2 * MEM_MB} * 2**20); x[::4096] = b'1' * len(x[::4096])",
+                       timeout=60)
+        except Exception:  # noqa: BLE001 - the killed kernel's websocket may just close
+            pass
+        after = int(dict(line.split() for line in events.read_text().splitlines())["oom_kill"])
+        assert after > before, "memory.max did not stop the allocation"
+        kernel = worked[a]["kernels"][STEMS[1]]  # A's other kernel; the killed one restarts
+    else:  # past the address-space cap the allocation fails inside the kernel
+        big = kernel.run(f"x = bytearray({2 * MEM_MB} * 2**20)")
+        assert big["ename"] == "MemoryError", big
+    assert kernel.run("print(6 * 7)")["stdout"].strip() == "42"  # A's kernel lives on
     for name in hub["students"][1:]:
-        assert worked[name]["kernel"].run("print(6 * 7)")["stdout"].strip() == "42"
-    assert b
+        assert worked[name]["kernels"][STEMS[0]].run("print(6 * 7)")["stdout"].strip() == "42"
+
+
+def grade(hub, students, out: Path, grader: str, assignments=STEMS) -> dict[str, dict]:
+    """make collect's steps for these students and assignments: the rows, and {student: scores}
+    (the notebooks' rows of a student merged into one)."""
+    homes = {s: hub["homes"] / s for s in students}
+    collect_py.collect(students, homes, out / "submissions", assignments=assignments)
+    collect_py.grade_as(grader, out / "submissions", hub["release"] / "autograder",
+                        out / "grades", str(hub["env"] / "bin" / "python"), timeout=900,
+                        memory_mb=GRADE_MB, extra_env={"ILCOURSE_HUB_TEST": hub["tag"]})
+    rows = collect_py.student_rows(out / "grades")
+    merged = {}
+    for row in rows:
+        merged.setdefault(row["student"], {}).update(
+            {k: v for k, v in row.items() if ":" in k and v not in ("", None)})
+    return {"rows": rows, "merged": merged}
 
 
 @pytest.fixture(scope="module")
-def graded(hub, worked, tmp_path_factory):
+def graded(hub, worked):
     out = Path(tempfile.mkdtemp(prefix="ilcourse-hub-grades-", dir=hub["base"]))
-    homes = {s: hub["homes"] / s for s in hub["students"]}
-    collect_py.collect(hub["students"], homes, out / "submissions")
     grader = hub["students"][0][:7] + "g"
-    python = str(hub["env"] / "bin" / "python")
-    collect_py.grade_as(grader, out / "submissions", hub["release"] / "autograder", out / "grades",
-                        python, timeout=120, memory_mb=GRADE_MB,
-                        extra_env={"ILCOURSE_HUB_TEST": hub["tag"]})
-    rows = collect_py.student_rows(out / "grades")
-    feedback = collect_py.give_back(rows, out / "grades", homes)
-    table = collect_py.write_tables(rows, out / "grades")
-    return {"rows": {r["student"]: r for r in rows}, "feedback": feedback, "table": table,
-            "out": out, "grader": grader, "homes": homes}
+    result = grade(hub, hub["students"], out, grader)
+    homes = {s: hub["homes"] / s for s in hub["students"]}
+    feedback = collect_py.give_back(result["rows"], out / "grades", homes)
+    table = collect_py.write_tables(result["rows"], out / "grades")
+    print(f"graded after {time.time() - hub['started']:.0f} s")
+    return {"rows": result["merged"], "feedback": feedback, "table": table, "out": out,
+            "grader": grader, "homes": homes}
 
 
-def scores(row):
-    return (float(row[f"{FIXTURE.stem}:discounted_return"]), float(row[f"{FIXTURE.stem}:squared_error"]))
+def scores(row) -> tuple[float, float]:
+    return tuple(float(row.get(f"{stem}:{question}", 0.0)) for stem, question in EXERCISES)
 
 
 def test_collect_and_grade_each_row_is_what_that_student_did(hub, graded):
+    """The real grader's scores, per student, follow what that student did."""
+    full = [grade_py.exercises_of(hub["release"] / "autograder" / f"{stem}.zip")[question]
+            for stem, question in EXERCISES]
+    assert all(points > 0 for points in full), full
+    expected = [(full[0], full[1]), (full[0], 0.0), (0.0, full[1]), (0.0, 0.0)]
     assert set(graded["rows"]) == set(hub["students"])
-    for name, expected in zip(hub["students"], EXPECTED):
-        assert scores(graded["rows"][name]) == expected, (name, graded["rows"][name])
+    got = {name: scores(graded["rows"][name]) for name in hub["students"]}
+    for name, vector in zip(hub["students"], expected):
+        assert got[name] == vector, (name, graded["rows"][name])
+    # The wrong answer (a class of mistake the exercise's hidden tests are written to catch)
+    # loses points on the first exercise; the second was left unanswered.
+    wrong = got[hub["students"][4]]
+    assert wrong[0] < full[0] and wrong[1] == 0.0, (WRONG_LABEL, wrong)
+    assert len(set(got.values()) - {(0.0, 0.0)}) == 3  # right/right, right/none, none/right
     for path in graded["feedback"]:
         assert path.owner() == path.parents[1].name
-        assert "discounted_return" in path.read_text()
+        assert any(question in path.read_text() for _, question in EXERCISES)
     table = {t["exercise"]: t for t in graded["table"]}
-    assert table[f"{FIXTURE.stem}:discounted_return"]["lost_points"] == 3
-    assert table[f"{FIXTURE.stem}:squared_error"]["lost_points"] == 3
+    for stem, question in EXERCISES:  # each exercise: three students of five lost points on it
+        assert table[f"{stem}:{question}"]["lost_points"] == 3, table
 
 
 def test_an_upstream_edit_is_merged_and_the_answer_survives(hub, graded):
-    name = hub["students"][0]
-    upstream = hub["repo"] / "notebooks" / FIXTURE.name
+    """The instructor edits the answered notebook itself (its prompt and a distant cell) and
+    commits; the student's next pull keeps the answer, brings the edit, and the grade is the same."""
+    name, stem = hub["students"][0], STEMS[0]
+    upstream = hub["repo"] / "notebooks" / f"{stem}.ipynb"
     nb = nbformat.read(upstream, as_version=4)
-    prompt = next(i for i, c in enumerate(nb.cells) if c.cell_type == "markdown"
-                  and c.source.startswith("### Your turn"))
+    answer = answer_cell(nb)
+    prompt = max(i for i, c in enumerate(nb.cells[:answer]) if c.cell_type == "markdown")
     nb.cells[prompt].source += "\n\nA clarified prompt."
     nb.cells[-1].source += "\n\nA distant edit, far from every answer."
     distant = nb.cells[-1].source
@@ -354,18 +458,14 @@ def test_an_upstream_edit_is_merged_and_the_answer_survives(hub, graded):
     subprocess.run([*git, "commit", "-qam", "an edit"], check=True)
     subprocess.run(["chmod", "-R", "a+rX", str(hub["repo"])], check=True)
     pull(hub, name)
-    merged = nbformat.read(hub["homes"] / name / NB_PATH, as_version=4)
+    merged = nbformat.read(hub["homes"] / name / nb_path(stem), as_version=4)
     nbformat.validate(merged)
     sources = [c.source for c in merged.cells]
-    assert any(RIGHT["discounted_return"] in s for s in sources), "the answer was lost"
+    assert RIGHT[stem] in sources, "the answer was lost"
     assert distant in sources, "the distant upstream edit did not arrive"
-    out = graded["out"] / "regrade"
-    collect_py.collect([name], graded["homes"], out / "submissions")
-    collect_py.grade_as(graded["grader"], out / "submissions", hub["release"] / "autograder",
-                        out / "grades", str(hub["env"] / "bin" / "python"), timeout=120,
-                        memory_mb=GRADE_MB, extra_env={"ILCOURSE_HUB_TEST": hub["tag"]})
-    (row,) = collect_py.student_rows(out / "grades")
-    assert scores(row) == EXPECTED[0]
+    regraded = grade(hub, [name], graded["out"] / "regrade", graded["grader"], [stem])
+    key = f"{stem}:{EXERCISES[0][1]}"
+    assert float(regraded["merged"][name][key]) == float(graded["rows"][name][key])
 
 
 def test_stopping_the_hub_leaves_no_process_of_the_test_users(hub, graded):
