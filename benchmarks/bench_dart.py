@@ -21,6 +21,12 @@ every arm at its best under the same labels, chosen without looking at the test 
 Intervals: ``mean_ci`` / ``difference_ci`` (5 seeds crossed with the same 100 test episodes,
 paired by episode).
 
+The claims are read against one margin fixed before the run, ``MARGIN`` = 0.1 of success (ten
+episodes in a hundred: the smallest change a class watching the 100 test episodes would call a
+difference; notebook 07b states it before its experiment). "A beats B": the lower end of A - B
+above +MARGIN. "A is not worse than B": the lower end above -MARGIN (non-inferiority). "A and B
+are equivalent": both ends inside +-MARGIN. The last lines say which claims hold.
+
 Usage::
 
     python benchmarks/bench_dart.py      # about 5 CPU minutes on one thread
@@ -47,6 +53,7 @@ torch.set_num_threads(1)
 TASK = collect.Task("targets anywhere", collect.REACHER, {"horizon": 50, "tolerance": 0.02})
 SEEDS, ROUNDS, PER_ROUND = range(5), 3, 30
 ALPHAS = (0.5, 1.0, 2.0, 4.0)
+MARGIN = 0.1                      # fixed before the run (module docstring), never tuned to its numbers
 BUDGETS = (1500, 3000, 6000, 12000)
 TEST = collect.episode_seeds(TASK, 100, start=10**8)
 VAL = collect.episode_seeds(TASK, 100, start=2 * 10**8)
@@ -115,9 +122,21 @@ def main():
     pairs = [("DART alpha=1", "BC"), ("DART alpha=1", "fixed noise"), ("fixed noise", "BC"),
              ("DART alpha=1", "DAgger")] + [(o, "fixed noise") for o in others] \
         + [(o, "DART alpha=1") for o in others]
+    diffs = {}
     for a, b in pairs:
-        ci = difference_ci(success[a], success[b])
+        diffs[a, b] = ci = difference_ci(success[a], success[b])
         print(f"  {a:14s} - {b:14s} {ci.estimate:+.3f} [{ci.low:+.3f}, {ci.high:+.3f}]")
+    print(f"\nclaims at the margin {MARGIN} (fixed before the run):")
+    claims = [(f"{a} beats BC by more than {MARGIN}", diffs[a, "BC"].low > MARGIN)
+              for a in ("DART alpha=1", "fixed noise")]
+    d = diffs["DART alpha=1", "DAgger"]
+    claims += [(f"DART is not worse than DAgger by {MARGIN} (non-inferiority)", d.low > -MARGIN),
+               (f"DART and DAgger are equivalent within +-{MARGIN}", -MARGIN < d.low and d.high < MARGIN)]
+    claims += [(f"{a} and {b} are equivalent within +-{MARGIN}",
+                -MARGIN < diffs[a, b].low and diffs[a, b].high < MARGIN)
+               for a, b in [("DART alpha=1", "fixed noise")] + [(o, "DART alpha=1") for o in others]]
+    for text, holds in claims:
+        print(f"  {'holds        ' if holds else 'NOT supported'}  {text}")
     print(f"\n{time.process_time() - t0:.0f} CPU s")
 
 
