@@ -26,7 +26,7 @@ OVER_BUDGET = {
     "02_behavior_cloning": 2295,
     "03_compounding_errors": 2898,
     "04_dagger": 5763,
-    "04b_dagger_pushbox": 2274,
+    "04b_dagger_pushbox": 2201,
     "05_inverse_rl": 4770,
     "06_gail": 4951,
     "07a_offline_imitation": 4099,

@@ -26,6 +26,13 @@ World (units are arena units, y points UP, the arena is the square [-1, 1] x [-1
   goal -> box at ``BEHIND_DISTANCE`` from its centre, so the expert (almost) only ever pushes
   and its demonstrations show (almost) no re-positioning. The
   layout (box, goal, angle) is the same for a seed under both; only the agent's start differs.
+- ``box_friction`` is the friction coefficient of the box's surface (default 0.8, the class
+  constant). pymunk multiplies the two shapes' coefficients, so the pusher-box contact has
+  ``0.8 * box_friction``. With friction the pusher grips the face it pushes and drags the box
+  along even when it pushes a little off the face's normal; a slippery box (say 0.05) can only
+  be pushed along the normal of its face, so a face that turns a little turns the push with it
+  and the pusher slides along the face towards a corner and off: pushing becomes a balancing
+  act that needs constant small corrections (notebook 04b).
 
 Episode: ``reset(seed=s)`` draws the layout from ``s`` (same seed, same observation, bit for
 bit). The reward is ``r_t = -||box_{t+1} - goal||`` (minus the distance left after the step).
@@ -71,7 +78,7 @@ from ilcourse.envs.arena import (
     draw_disk,
     track_space,
 )
-from ilcourse.utils import check_finite_array
+from ilcourse.utils import check_finite_array, check_number
 
 
 class PushBoxEnv(gym.Env):
@@ -88,6 +95,8 @@ class PushBoxEnv(gym.Env):
             (then ``self.OBS_DIM`` is 19 and ``self.OBS_LAYOUT`` includes them).
         goal_tolerance: success radius (default: the class constant, 0.05).
         start: ``'random'`` (default) or ``'behind'``: the agent's start (module docstring).
+        box_friction: friction coefficient of the box's surface, a number in [0, 2] (default:
+            the class constant, 0.8); low values make a slippery box (module docstring).
 
     Attributes read by the expert and the 3D replay: the geometry constants below
     (``arena_bounds``, ``agent_radius``, ``box_size``, ``obstacle_radius``, ``wall_radius``,
@@ -122,6 +131,7 @@ class PushBoxEnv(gym.Env):
     obstacle_radius = 0.08
     wall_radius = 0.01  # half-thickness of the blocking wall
     goal_tolerance = 0.05
+    box_friction = 0.8  # the box's surface; the pusher's is 0.8 too (pymunk multiplies them)
     # start='behind': the agent's centre this far behind the box centre, on the line goal -> box
     # (just beyond the reach of a box corner, box_size / sqrt(2) + agent_radius = 0.139).
     BEHIND_DISTANCE = 0.16
@@ -148,6 +158,7 @@ class PushBoxEnv(gym.Env):
         relative_obs: bool = False,
         goal_tolerance: float | None = None,
         start: str = "random",
+        box_friction: float | None = None,
     ):
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)):
             raise TypeError(f"horizon must be an int, got {type(horizon).__name__}")
@@ -173,6 +184,9 @@ class PushBoxEnv(gym.Env):
             if not 0 < goal_tolerance < 1:
                 raise ValueError(f"goal_tolerance must be in (0, 1), got {goal_tolerance}")
             self.goal_tolerance = float(goal_tolerance)  # shadows the class constant
+        if box_friction is not None:  # shadows the class constant, like goal_tolerance
+            self.box_friction = check_number("box_friction", box_friction, 0.0, 2.0,
+                                             expected="a number in [0, 2] or None")
         self.relative_obs = bool(relative_obs)
         if self.relative_obs:
             # Instance attributes shadow the class constants, so the expert (which reads
@@ -217,7 +231,7 @@ class PushBoxEnv(gym.Env):
         self.box.position = tuple(float(v) for v in box_xy)
         self.box.angle = float(box_angle)
         box_shape = pymunk.Poly.create_box(self.box, (s, s))
-        box_shape.friction = 0.8
+        box_shape.friction = self.box_friction
         space.add(self.box, box_shape)
 
         # Floor friction (pymunk "tank" example): joints to the static floor with no
