@@ -148,6 +148,9 @@ class PushBoxEnv(gym.Env):
     floor_force = 2.0  # max friction force of the floor on the box
     floor_torque = 0.05  # max friction torque of the floor on the box
 
+    observation_space: gym.spaces.Box
+    action_space: gym.spaces.Box
+
     def __init__(
         self,
         horizon: int = 200,
