@@ -12,14 +12,21 @@ a plain regression loss, and a deterministic sampler of a few Euler steps.
 
 Pseudocode (``train`` and ``FlowPolicy.sample`` follow it)::
 
-    repeat n_steps times:
+    repeat n_steps times (step i):
         (s, x_1) <- a minibatch of observations and (normalised) action chunks
         x_0 ~ N(0, I),  tau ~ U(0, 1)
         x_tau <- (1 - tau) x_0 + tau x_1
-        theta <- Adam step on  || v_theta(s, x_tau, tau) - (x_1 - x_0) ||^2
+        theta <- Adam step, learning rate lr * (1 + cos(pi i / n_steps)) / 2, on
+                 || v_theta(s, x_tau, tau) - (x_1 - x_0) ||^2
     sample(s):  x ~ N(0, I);  for i = 0 .. n_integration - 1:  x <- x + v_theta(s, x, i / n) / n
 
 Different noise draws x_0 end in different modes: the sampler commits to one whole chunk.
+
+The budget matters: the loss keeps falling over tens of thousands of Adam steps, and
+closed-loop success on notebook 02b's bimodal task follows it, with crashes into the obstacle,
+not timeouts, as the failures (``benchmarks/bench_multimodal.py``; how many of each chunk's
+actions are played changes little). Hence the defaults: a wider network, a larger learning rate
+decayed to zero by a cosine (as Diffusion Policy's training does) and ``DEFAULT_STEPS`` steps.
 """
 
 from __future__ import annotations
@@ -31,11 +38,12 @@ from ilcourse.data import Transitions
 from ilcourse.policies import mlp
 from ilcourse.utils import check_positive, check_positive_int
 
+DEFAULT_STEPS = 10_000
 
 class FlowPolicy:
     """v_theta(s, x, tau): an MLP on [normalised obs, x, tau]; ``sample`` draws chunks (numpy)."""
 
-    def __init__(self, obs_dim: int, out_dim: int, hidden=(128, 128), n_integration: int = 10, seed: int = 0):
+    def __init__(self, obs_dim: int, out_dim: int, hidden=(256, 256), n_integration: int = 10, seed: int = 0):
         self.obs_dim = check_positive_int("obs_dim", obs_dim)
         self.out_dim = check_positive_int("out_dim", out_dim)
         self.n_integration = check_positive_int("n_integration", n_integration)
@@ -104,8 +112,8 @@ class FlowChunkPolicy:
         return self.plan.pop(0)
 
 
-def train(transitions: Transitions, n_steps: int = 3000, batch_size: int = 256, lr: float = 1e-3,
-          hidden=(128, 128), n_integration: int = 10, seed: int = 0, verbose: bool = False):
+def train(transitions: Transitions, n_steps: int = DEFAULT_STEPS, batch_size: int = 256, lr: float = 3e-3,
+          hidden=(256, 256), n_integration: int = 10, seed: int = 0, verbose: bool = False):
     """Fit v_theta by flow matching on (obs, chunk) pairs (``transitions.acts`` of shape (N, d)).
 
     Returns ``(policy, history)``: a ``FlowPolicy`` and ``{"loss": [...]}``, one entry per step.
@@ -124,6 +132,8 @@ def train(transitions: Transitions, n_steps: int = 3000, batch_size: int = 256, 
     policy.fit_normalizer(obs, acts)
     obs_t, acts_t = torch.as_tensor(obs), torch.as_tensor(acts)
     optimizer = torch.optim.Adam(policy.net.parameters(), lr=lr)
+    # cosine decay to 0: large steps early, small ones to settle the field where the modes part
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda i: 0.5 * (1 + np.cos(np.pi * i / n_steps)))
     generator = torch.Generator().manual_seed(seed)
     history = {"loss": []}
     for _ in range(n_steps):
@@ -133,5 +143,6 @@ def train(transitions: Transitions, n_steps: int = 3000, batch_size: int = 256, 
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
+        schedule.step()
         history["loss"].append(loss.item())
     return policy, history

@@ -32,31 +32,10 @@ def bimodal_demos(env, n_layouts: int, seed: int):
 
 
 def train_mixture(demos, seed: int, n_steps: int = 3000):
-    """A 2-component mixture over chunks of CHUNK actions (sigma floored at 0.1), ``n_steps`` Adam steps."""
-    from ilcourse.algos import bc, chunking
-    from ilcourse.policies import GaussianMixturePolicy
+    """The 2-component mixture over chunks of CHUNK actions of 02b (``algos.mixture_chunks``)."""
+    from ilcourse.algos.mixture_chunks import train_mixture as fit
 
-    data = chunking.chunk_targets(demos, CHUNK)
-    mixture = GaussianMixturePolicy(data.obs.shape[1], data.acts.shape[1], n_components=2, seed=seed,
-                                    min_std=0.1)
-    return bc.train(data, loss="gmm", policy=mixture, fit_normalizer=True, n_steps=n_steps, lr=1e-3,
-                    val_fraction=0.0, seed=seed)[0]
-
-
-def draw_paths(ax, trajectories, env, title: str = ""):
-    """Agent paths from above over their layouts: obstacle grey, goal a star, a cross where it crashed."""
-    import matplotlib.pyplot as plt
-
-    L = env.OBS_LAYOUT
-    for i, t in enumerate(trajectories):
-        colour = f"C{i % 10}"
-        ax.plot(*t.obs[:, L["agent_xy"]].T, "-", color=colour, lw=1.5)
-        ax.plot(*t.obs[0, L["goal_xy"]], "*", color=colour, ms=11)
-        ax.add_patch(plt.Circle(t.obs[0, L["obstacle_xy"]], env.obstacle_radius, color=colour, alpha=0.2))
-        if t.infos and t.infos[-1].get("crashed"):
-            ax.plot(*t.obs[-1, L["agent_xy"]], "x", color="k", ms=9, mew=2)
-    ax.set(xlim=(-1, 1), ylim=(-1, 1), aspect="equal", xlabel="x", ylabel="y", title=title)
-    return ax
+    return fit(demos, seed=seed, n_steps=n_steps, chunk=CHUNK, n_components=2, min_std=0.1)
 
 
 @demo(
@@ -79,6 +58,7 @@ def multimodal(args, progress) -> Result:
     from ilcourse.envs.steer import passed_side
     from ilcourse.evaluation import evaluate
     from ilcourse.policies import MixtureChunkPolicy
+    from ilcourse.viz.paths import draw_paths
 
     env = make_env()
     progress("record demonstrations (each layout left and right)")
