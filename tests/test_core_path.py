@@ -28,7 +28,7 @@ OVER_BUDGET = {
     "04_dagger": 5763,
     "04b_dagger_pushbox": 2201,
     "05_inverse_rl": 4770,
-    "06_gail": 4951,
+    "06_gail": 4725,
     "07a_offline_imitation": 4099,
     "07b_offline_imitation_tools": 3025,
     "08_sft_and_rlhf": 5899,
