@@ -54,9 +54,9 @@ class FlowPolicy:
         self._generator = torch.Generator().manual_seed(seed)
 
     def fit_normalizer(self, obs: np.ndarray, acts: np.ndarray) -> None:
-        obs, acts = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(acts, dtype=torch.float32)
-        self.obs_mean, self.obs_std = obs.mean(0), obs.std(0, unbiased=False).clamp_min(1e-6)
-        self.act_mean, self.act_std = acts.mean(0), acts.std(0, unbiased=False).clamp_min(1e-6)
+        obs_t, acts_t = torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(acts, dtype=torch.float32)
+        self.obs_mean, self.obs_std = obs_t.mean(0), obs_t.std(0, unbiased=False).clamp_min(1e-6)
+        self.act_mean, self.act_std = acts_t.mean(0), acts_t.std(0, unbiased=False).clamp_min(1e-6)
 
     def velocity(self, obs: torch.Tensor, x: torch.Tensor, tau: torch.Tensor) -> torch.Tensor:
         z = (obs - self.obs_mean) / self.obs_std
@@ -103,7 +103,7 @@ class FlowChunkPolicy:
         self.reset()
 
     def reset(self) -> None:
-        self.plan = []
+        self.plan: list[np.ndarray] = []
 
     def __call__(self, obs) -> np.ndarray:
         if not self.plan:  # a decision: one sampled chunk, one mode
@@ -135,7 +135,7 @@ def train(transitions: Transitions, n_steps: int = DEFAULT_STEPS, batch_size: in
     # cosine decay to 0: large steps early, small ones to settle the field where the modes part
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda i: 0.5 * (1 + np.cos(np.pi * i / n_steps)))
     generator = torch.Generator().manual_seed(seed)
-    history = {"loss": []}
+    history: dict[str, list[float]] = {"loss": []}
     for _ in range(n_steps):
         # ALGO LOGIC: one Adam step on the flow-matching loss of a random minibatch
         idx = torch.randint(0, len(obs_t), (min(batch_size, len(obs_t)),), generator=generator)

@@ -77,10 +77,13 @@ def multimodal(args, progress) -> Result:
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 4.4), layout="constrained")
     lines = []
     for ax, (name, run) in zip(axes, runs.items()):
-        crashed = np.mean([t.infos[-1].get("crashed", False) for t in run.trajectories])
-        left = np.mean([passed_side(t) == "left" for t in run.trajectories])
-        draw_paths(ax, run.trajectories[:6], env, title=f"{name}\nsuccess {run.success_rate:.2f}")
+        trajs = run.trajectories
+        assert trajs is not None  # keep_trajectories=True
+        crashed = np.mean([bool(t.infos and t.infos[-1].get("crashed", False)) for t in trajs])
+        left = np.mean([passed_side(t) == "left" for t in trajs])
+        draw_paths(ax, trajs[:6], env, title=f"{name}\nsuccess {run.success_rate:.2f}")
         lines.append(f"{name:32s} success {run.success_rate:.2f} | crashed into the obstacle {crashed:.2f} | "
                      f"went left {left:.2f}")
     committed = runs[f"mixture, committed for {EXECUTE} steps"].trajectories
+    assert committed is not None
     return Result(fig, (committed[0], env, None), lines)
