@@ -177,3 +177,38 @@ def test_reinforce_gradient_is_unbiased(small):
     assert single > 0.1 * np.linalg.norm(exact)  # one estimate is noisy
     # the mean of 200 unbiased draws is within a few standard errors of the exact gradient
     assert np.linalg.norm(draws.mean(0) - exact) < 4 * single / np.sqrt(200)
+
+
+def test_reward_models_fitted_together_match_separate_fits(small):
+    task, seqs, logp = small
+    datasets = [tuple(rlhf.sample_preferences(task, logp, n, seed=s)[k] for k in ("a", "b", "a_preferred"))
+                for s, n in [(0, 40), (1, 300)]]
+    together, hist = rlhf.train_reward_models(task, datasets, weight_decay=[1e-2, 1e-3])
+    assert hist["loss"][-1] < hist["loss"][0]
+    for (a, b, z), wd, rm in zip(datasets, [1e-2, 1e-3], together):
+        alone, _ = rlhf.train_reward_model(task, a, b, z, weight_decay=wd)
+        assert np.allclose(rm(seqs), alone(seqs), atol=1e-5)
+        # the fit is what its name says: the Bradley-Terry loss + L2 of the fitted weights is near stationary
+        w = torch.tensor(rm.weights, requires_grad=True)
+        phi_a, phi_b = (torch.as_tensor(rlhf.features(task, x)) for x in (a, b))
+        loss = rlhf.bradley_terry_loss(phi_a @ w, phi_b @ w, torch.as_tensor(z)) + wd * (w**2).sum()
+        (grad,) = torch.autograd.grad(loss, w)
+        assert grad.abs().max() < 1e-2
+    assert np.array_equal(rlhf.reply_index(task, seqs), np.arange(len(seqs)))
+    with pytest.raises(ValueError, match="weight_decay"):
+        rlhf.train_reward_models(task, datasets, weight_decay=-1.0)
+
+
+def test_batched_paths_match_one_at_a_time(small):
+    task, seqs, logp = small
+    rewards = np.stack([task.gold_reward(seqs), np.random.default_rng(0).normal(size=len(seqs))])
+    both = rlhf.softmax_gradient_path(logp, rewards, task.gold_reward(seqs), lr=0.5, n_steps=30)
+    for j, r in enumerate(rewards):
+        one = rlhf.softmax_gradient_path(logp, r, task.gold_reward(seqs), lr=0.5, n_steps=30)
+        for key in ("kl", "proxy", "gold"):
+            assert both[key].shape == (2, 31) and np.allclose(both[key][j], one[key], atol=1e-10)
+    lockstep = rlhf.iterated_rlhf(task, logp, n_rounds=2, per_round=30, beta=0.3, seed=[0, 5])
+    for s, rounds in zip([0, 5], lockstep):
+        alone = rlhf.iterated_rlhf(task, logp, n_rounds=2, per_round=30, beta=0.3, seed=s)
+        assert [r["n_pairs"] for r in rounds] == [30, 60]
+        assert all(np.allclose(x["proxy"], y["proxy"], atol=1e-5) for x, y in zip(rounds, alone))

@@ -44,7 +44,7 @@ from tqdm.auto import tqdm
 
 from ilcourse.algos.sequence import SequenceModel  # RLHF fine-tunes the SFT model (as DAgger builds on BC)
 from ilcourse.envs.language import PreferenceTask
-from ilcourse.utils import check_number
+from ilcourse.utils import check_int, check_number
 
 
 def _check_pairs(name_a: str, a, name_b: str, b):
@@ -104,6 +104,12 @@ def features(task: PreferenceTask, sequences) -> np.ndarray:
     return np.concatenate([unigram.reshape(n, -1), bigram.reshape(n, -1)], axis=1)
 
 
+def reply_index(task: PreferenceTask, sequences) -> np.ndarray:
+    """The row of each reply in ``task.all_sequences()`` (lexicographic order: base-n_words digits)."""
+    seqs = task.check_sequences(sequences)
+    return seqs @ (task.n_words ** np.arange(task.length - 1, -1, -1))
+
+
 class RewardModel:
     """r_phi(y) = w . phi(y): linear in the position-word and position-pair indicators of
     ``features``. Call it on (N, L) replies."""
@@ -124,27 +130,66 @@ def train_reward_model(task: PreferenceTask, a, b, a_preferred, *, weight_decay:
     a pair of words the comparisons rarely show keeps a weight near 0 whatever its gold value.
     Returns ``(reward_model, history)`` with per-step ``loss``.
     """
-    _check_pairs("a", np.asarray(a), "b", np.asarray(b))
-    _check_pairs("a", np.asarray(a), "a_preferred", np.asarray(a_preferred))
-    z = np.asarray(a_preferred)
-    if z.ndim != 1 or not np.isin(z, (0, 1)).all():
-        raise ValueError(f"a_preferred must be a 1-D array of 0/1 labels, got {z!r}")
-    if weight_decay < 0:
-        raise ValueError(f"weight_decay must be >= 0, got {weight_decay!r}")
-    fa = torch.as_tensor(features(task, a), dtype=torch.float32)
-    fb = torch.as_tensor(features(task, b), dtype=torch.float32)
-    z_t = torch.as_tensor(z)
+    models, history = train_reward_models(task, [(a, b, a_preferred)], weight_decay=[weight_decay],
+                                          n_steps=n_steps, lr=lr, seed=seed, verbose=verbose)
+    return models[0], history
+
+
+def train_reward_models(task: PreferenceTask, datasets, *, weight_decay, n_steps: int = 200, lr: float = 0.1,
+                        seed: int = 0, verbose: bool = False):
+    """``train_reward_model`` for several independent data sets at once: ``datasets`` is a list of
+    ``(a, b, a_preferred)``, ``weight_decay`` one value per data set (or one for all).
+
+    The models' weights are the rows of one matrix W and the loss is the SUM of their losses
+    (each L_BT is still the mean over its own pairs). The gradient of that sum in row j is model j's
+    own gradient, and Adam updates every weight from its own gradient history, so each row takes
+    exactly the steps it would take alone: one batched fit instead of a Python loop of them.
+    Returns ``(reward_models, history)``, ``history["loss"]`` the summed loss per step.
+    """
+    check_int("n_steps", n_steps, low=1)
+    decays = np.broadcast_to(np.asarray(weight_decay, dtype=np.float64), (len(datasets),))
+    if len(datasets) == 0 or np.any(decays < 0):
+        raise ValueError(f"datasets must be a non-empty list and weight_decay >= 0, got {len(datasets)} "
+                         f"data sets and weight_decay {weight_decay!r}")
+    index_a, index_b, labels, owner = [], [], [], []
+    for j, (a, b, a_preferred) in enumerate(datasets):
+        _check_pairs("a", np.asarray(a), "b", np.asarray(b))
+        _check_pairs("a", np.asarray(a), "a_preferred", np.asarray(a_preferred))
+        z = np.asarray(a_preferred)
+        if z.ndim != 1 or not np.isin(z, (0, 1)).all():
+            raise ValueError(f"a_preferred must be a 1-D array of 0/1 labels, got {z!r}")
+        index_a.append(reply_index(task, a))
+        index_b.append(reply_index(task, b))
+        labels.append(z)
+        owner.append(np.full(len(z), j))
+    # every reply's features once: r_phi over all replies is one product, and each pair reads two of them
+    # float64: a constant added to every word's weight at one position changes no reward difference, and
+    # Adam, which scales each weight's step by its own gradient, turns float32 rounding along such
+    # directions into visible changes; in float64 the fit follows its exact trajectory to ~1e-12
+    phi = torch.as_tensor(features(task, task.all_sequences()), dtype=torch.float64)   # (S, F)
+    owner_np, n_replies = np.concatenate(owner), len(phi)
+    flat_a = torch.as_tensor(owner_np * n_replies + np.concatenate(index_a))
+    flat_b = torch.as_tensor(owner_np * n_replies + np.concatenate(index_b))
+    z = torch.as_tensor(np.concatenate(labels)).to(torch.float64)
+    owner_t = torch.as_tensor(owner_np)
+    per_pair = 1.0 / torch.bincount(owner_t, minlength=len(datasets)).to(torch.float64)[owner_t]  # 1 / n_j
+    decay_t = torch.as_tensor(decays.copy(), dtype=torch.float64)
     torch.manual_seed(seed)
-    w = torch.zeros(fa.shape[1], requires_grad=True)
+    w = torch.zeros(len(datasets), phi.shape[1], dtype=torch.float64, requires_grad=True)
     optimizer = torch.optim.Adam([w], lr=lr)
+    logsig = torch.nn.functional.logsigmoid
     history = {"loss": []}
     for _ in tqdm(range(n_steps), desc="reward model", disable=not verbose):
-        loss = bradley_terry_loss(fa @ w, fb @ w, z_t) + weight_decay * (w**2).sum()
+        reward = (w @ phi.T).reshape(-1)                        # r_phi of every model j on every reply
+        d = reward[flat_a] - reward[flat_b]                     # r_phi(y_a) - r_phi(y_b), every pair
+        nll = -(z * logsig(d) + (1 - z) * logsig(-d))           # (2) per pair, as bradley_terry_loss
+        loss = (nll * per_pair).sum() + (decay_t * (w**2).sum(1)).sum()
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
         history["loss"].append(loss.item())
-    return RewardModel(task, w.detach().numpy().astype(np.float64)), history
+    weights = w.detach().numpy().astype(np.float64)
+    return [RewardModel(task, row) for row in weights], history
 
 
 def preference_accuracy(reward_model, task: PreferenceTask, a, b) -> float:
@@ -277,22 +322,32 @@ def optimise_policy(model: SequenceModel, task: PreferenceTask, reward, *, beta:
 
     record(0)
     for step in tqdm(range(1, n_steps + 1), desc="rlhf", disable=not verbose):
-        log_pi = model.sequence_log_prob(tokens, targets)  # log pi_theta(y), every reply
         if method == "exact":
             # ALGO LOGIC: J = sum_y pi(y) [ r(y) - beta (log pi(y) - log pi_ref(y)) ], differentiated
+            log_pi = model.sequence_log_prob(tokens, targets)  # log pi_theta(y), every reply
             pi = log_pi.exp()
             objective = (pi * (reward_t - beta * (log_pi - log_ref))).sum()
         else:
             # ALGO LOGIC: REINFORCE with the KL-penalised reward of sampled replies and a mean baseline
-            idx = torch.multinomial(log_pi.detach().exp(), n_samples, replacement=True, generator=gen)
-            shaped = reward_t[idx] - beta * (log_pi[idx].detach() - log_ref[idx])
-            objective = ((shaped - shaped.mean()) * log_pi[idx]).mean()
+            objective = _reinforce_objective(model, tokens, targets, reward_t, log_ref, beta, n_samples, gen)
         optimizer.zero_grad()
         (-objective).backward()
         optimizer.step()
         if step % record_every == 0 or step == n_steps:
             record(step)
     return model, history
+
+
+def _reinforce_objective(model, tokens, targets, reward_t, log_ref, beta, n_samples, gen):
+    """The surrogate whose gradient is the REINFORCE estimate: replies sampled from pi_theta (its
+    probabilities computed without a graph), the KL-penalised reward with the batch mean as baseline,
+    times log pi_theta of the sampled replies only (the only ones the estimate differentiates)."""
+    with torch.no_grad():
+        probs = model.sequence_log_prob(tokens, targets).exp()
+    idx = torch.multinomial(probs, n_samples, replacement=True, generator=gen)
+    log_pi = model.sequence_log_prob(tokens[idx], targets[idx])
+    shaped = reward_t[idx] - beta * (log_pi.detach() - log_ref[idx])
+    return ((shaped - shaped.mean()) * log_pi).mean()
 
 
 def softmax_gradient_path(log_pi_ref, reward, gold, *, lr: float = 1.0, n_steps: int = 400,
@@ -305,22 +360,24 @@ def softmax_gradient_path(log_pi_ref, reward, gold, *, lr: float = 1.0, n_steps:
     one step to a nearly deterministic policy: keep it small enough that ``kl`` moves little per
     step before reading the path at a given KL. (NATURAL gradient with beta = 0 would walk
     exactly along pi_beta: theta_k = log pi_ref + k lr r, i.e. beta = 1 / (k lr).)
-    Returns per-step arrays ``kl``, ``proxy``, ``gold``.
+    ``reward`` may hold several rewards as rows (m, S): m paths computed together.
+    Returns per-step arrays ``kl``, ``proxy``, ``gold`` ((n_steps + 1,), or (m, n_steps + 1)).
     """
     beta = check_number("beta", beta, 0.0)  # the KL coefficient
     log_ref = np.asarray(log_pi_ref, dtype=np.float64)
     r, g = np.asarray(reward, dtype=np.float64), np.asarray(gold, dtype=np.float64)
-    theta = log_ref.copy()
+    theta = np.broadcast_to(log_ref, r.shape).copy()  # several rewards (rows of r): one path each, in step
     out = {"kl": [], "proxy": [], "gold": []}
     for _ in range(n_steps + 1):
-        log_pi = _log_normalise(theta)
+        top = theta.max(-1, keepdims=True)
+        log_pi = theta - top - np.log(np.exp(theta - top).sum(-1, keepdims=True))  # log softmax(theta)
         pi = np.exp(log_pi)
-        out["kl"].append(kl_divergence(log_pi, log_ref))
-        out["proxy"].append(float(pi @ r))
-        out["gold"].append(float(pi @ g))
+        out["kl"].append((pi * (log_pi - log_ref)).sum(-1))
+        out["proxy"].append((pi * r).sum(-1))
+        out["gold"].append((pi * g).sum(-1))
         advantage = r - beta * (log_pi - log_ref)
-        theta = theta + lr * pi * (advantage - pi @ advantage)
-    return {k: np.array(v) for k, v in out.items()}
+        theta = theta + lr * pi * (advantage - (pi * advantage).sum(-1, keepdims=True))
+    return {k: np.moveaxis(np.array(v), 0, -1) for k, v in out.items()}
 
 
 # -- 6. DPO: the KL-regularised optimum without a separate reward model ------------------------------
@@ -361,7 +418,9 @@ def dpo_log_linear(task: PreferenceTask, log_pi_ref, a, b, a_preferred, *, beta:
     log_ref = torch.as_tensor(np.asarray(log_pi_ref, dtype=np.float64))
     z = torch.as_tensor(np.asarray(a_preferred))
     theta = torch.zeros(phi.shape[1], dtype=torch.float64, requires_grad=True)
-    optimizer = torch.optim.Adam([theta], lr=lr / beta)  # the same steps as Adam on w = beta theta
+    # the same steps as Adam on w = beta theta: the gradient in theta is beta times that in w, so both the
+    # step and Adam's eps (added to sqrt(v), which scales with beta too) are divided by beta
+    optimizer = torch.optim.Adam([theta], lr=lr / beta, eps=1e-8 * beta)
     for _ in range(n_steps):
         log_pi = torch.log_softmax(log_ref + phi @ theta, 0)
         loss = dpo_loss(log_pi[ia], log_pi[ib], log_ref[ia], log_ref[ib], z, beta) + \
@@ -378,25 +437,26 @@ def train_dpo(model: SequenceModel, task: PreferenceTask, a, b, a_preferred, *, 
     """DPO on the GRU policy ``model`` (trained in place from its weights, the SFT model): full-batch
     Adam on ``dpo_loss`` over the given comparisons. Returns ``(model, history)`` with ``loss``."""
     beta = check_number("beta", beta, 0.0)  # the KL coefficient
-    tok_a, tgt_a = (torch.as_tensor(x) for x in task.encode(a))
-    tok_b, tgt_b = (torch.as_tensor(x) for x in task.encode(b))
-    _check_pairs("a", tok_a, "b", tok_b)
+    ia, ib = reply_index(task, a), reply_index(task, b)
+    _check_pairs("a", ia, "b", ib)
     z = torch.as_tensor(np.asarray(a_preferred))
-    _check_pairs("a", tok_a, "a_preferred", z)
+    _check_pairs("a", ia, "a_preferred", z)
+    # the distinct replies of the comparisons: each one's log pi is computed once per step
+    distinct, inverse = np.unique(np.concatenate([ia, ib]), return_inverse=True)
+    tokens, targets = (torch.as_tensor(x) for x in task.encode(task.all_sequences()[distinct]))
+    pos_a, pos_b = torch.as_tensor(inverse[: len(ia)]), torch.as_tensor(inverse[len(ia):])
     with torch.no_grad():
-        ref_a, ref_b = model.sequence_log_prob(tok_a, tgt_a), model.sequence_log_prob(tok_b, tgt_b)
+        ref = model.sequence_log_prob(tokens, targets)
     if log_pi_ref is not None:  # a reference other than the model's starting point
-        seqs = task.all_sequences()
-        index = {tuple(y): i for i, y in enumerate(seqs)}
-        ref = torch.as_tensor(np.asarray(log_pi_ref), dtype=torch.float32)
-        ref_a = ref[[index[tuple(y)] for y in np.asarray(a)]]
-        ref_b = ref[[index[tuple(y)] for y in np.asarray(b)]]
+        ref = torch.as_tensor(np.asarray(log_pi_ref), dtype=torch.float32)[torch.as_tensor(distinct)]
+    ref_a, ref_b = ref[pos_a], ref[pos_b]
     torch.manual_seed(seed)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     history = {"loss": []}
     for _ in range(n_steps):
-        loss = dpo_loss(model.sequence_log_prob(tok_a, tgt_a), model.sequence_log_prob(tok_b, tgt_b),
-                        ref_a, ref_b, z, beta)  # ALGO LOGIC: Bradley-Terry on beta log(pi / pi_ref)
+        log_pi = model.sequence_log_prob(tokens, targets)
+        # ALGO LOGIC: Bradley-Terry on the implicit rewards beta log(pi / pi_ref) of the compared replies
+        loss = dpo_loss(log_pi[pos_a], log_pi[pos_b], ref_a, ref_b, z, beta)
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
@@ -406,37 +466,43 @@ def train_dpo(model: SequenceModel, task: PreferenceTask, a, b, a_preferred, *, 
 
 # -- 7. iterated preference collection ---------------------------------------------------------------
 def iterated_rlhf(task: PreferenceTask, log_pi_ref, *, n_rounds: int, per_round: int, beta: float,
-                  seed: int = 0, weight_decay=None) -> list:
+                  seed=0, weight_decay=None) -> list:
     """Collect comparisons in rounds on the CURRENT policy's replies (Bai et al. 2022's "online"
     RLHF; the DAgger of preference learning): round 0 compares replies of pi_ref; after each round the
     reward model is refitted on every comparison so far and the policy becomes its pi_beta (closed
     form, against pi_ref); the next round compares that policy's replies.
 
     ``weight_decay``: as ``train_reward_model``'s, by default 1 / (number of comparisons so far).
+    ``seed``: one seed, or a list of seeds for independent runs done in lockstep (their reward
+    models fitted together by ``train_reward_models``, each exactly as alone).
     Returns one dict per round: ``proxy`` (r_phi over all replies), ``log_pi`` (that round's pi_beta),
-    ``n_pairs`` (comparisons so far).
+    ``n_pairs`` (comparisons so far); for a list of seeds, one such list per seed.
     """
     beta = check_number("beta", beta, 0.0)  # the KL coefficient
     for name, value in [("n_rounds", n_rounds), ("per_round", per_round)]:
         if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    seeds = [seed] if isinstance(seed, (int, np.integer)) else list(seed)
     seqs = task.all_sequences()
-    sampler = np.asarray(log_pi_ref, dtype=np.float64)
-    a, b, z, out = [], [], [], []
+    samplers = [np.asarray(log_pi_ref, dtype=np.float64)] * len(seeds)
+    data = [([], [], []) for _ in seeds]
+    out = [[] for _ in seeds]
     for r in range(n_rounds):
         # ALGO LOGIC: compare replies of the current policy, refit on everything, move the policy
-        new = sample_preferences(task, sampler, per_round, seed=seed * 1000 + r)
-        a.append(new["a"])
-        b.append(new["b"])
-        z.append(new["a_preferred"])
+        for (a, b, z), sampler, s in zip(data, samplers, seeds):
+            new = sample_preferences(task, sampler, per_round, seed=s * 1000 + r)
+            a.append(new["a"])
+            b.append(new["b"])
+            z.append(new["a_preferred"])
         n = per_round * (r + 1)
         wd = 1.0 / n if weight_decay is None else weight_decay
-        rm, _ = train_reward_model(task, np.concatenate(a), np.concatenate(b), np.concatenate(z),
-                                   weight_decay=wd)
-        proxy = rm(seqs)
-        sampler = kl_regularised_optimum(log_pi_ref, proxy, beta)
-        out.append({"proxy": proxy, "log_pi": sampler, "n_pairs": n})
-    return out
+        models, _ = train_reward_models(task, [tuple(np.concatenate(x) for x in d) for d in data],
+                                        weight_decay=wd)
+        for i, rm in enumerate(models):
+            proxy = rm(seqs)
+            samplers[i] = kl_regularised_optimum(log_pi_ref, proxy, beta)
+            out[i].append({"proxy": proxy, "log_pi": samplers[i], "n_pairs": n})
+    return out[0] if isinstance(seed, (int, np.integer)) else out
 
 
 def gradient_estimates(model: SequenceModel, task: PreferenceTask, reward, *, beta: float, n_samples: int,
@@ -461,10 +527,6 @@ def gradient_estimates(model: SequenceModel, task: PreferenceTask, reward, *, be
 
     log_pi = model.sequence_log_prob(tokens, targets)
     exact = flat((log_pi.exp() * (reward_t - beta * (log_pi - log_ref))).sum())
-    draws = []
-    for _ in range(n_draws):
-        log_pi = model.sequence_log_prob(tokens, targets)
-        idx = torch.multinomial(log_pi.detach().exp(), n_samples, replacement=True, generator=gen)
-        shaped = reward_t[idx] - beta * (log_pi[idx].detach() - log_ref[idx])
-        draws.append(flat(((shaped - shaped.mean()) * log_pi[idx]).mean()))
+    draws = [flat(_reinforce_objective(model, tokens, targets, reward_t, log_ref, beta, n_samples, gen))
+             for _ in range(n_draws)]
     return exact, np.stack(draws)

@@ -77,10 +77,6 @@ class SequenceModel(nn.Module):
         return torch.gather(logp, 2, targets[..., None])[..., 0].sum(1)
 
 
-def _tensor(name: str, tokens, vocab_size: int) -> torch.Tensor:
-    return torch.as_tensor(check_tokens(name, tokens, vocab_size))
-
-
 def _check_targets(targets, tokens: np.ndarray, n_actions: int) -> np.ndarray:
     targets = np.asarray(targets)
     if targets.shape != tokens.shape or not np.issubdtype(targets.dtype, np.integer):
@@ -177,7 +173,6 @@ def _check_task(task):
         raise TypeError(f"task must be an ilcourse.envs.language.RunningSum, got {type(task).__name__}")
 
 
-@torch.no_grad()
 def _check_shift(typo_shift, task: RunningSum):
     if typo_shift is None:
         return None
@@ -188,6 +183,7 @@ def _check_shift(typo_shift, task: RunningSum):
     return int(typo_shift)
 
 
+@torch.no_grad()
 def generate(model: SequenceModel, task: RunningSum, prompts, greedy: bool = False, typo_rate: float = 0.0,
              seed: int = 0, typo_shift: int | None = None) -> np.ndarray:
     """Free-running replies (n, T): the reply at each turn is sampled (or its argmax with ``greedy``)
@@ -367,10 +363,3 @@ def behaviour_cloning(task: RunningSum, *, n_conversations: int = 400, n_steps: 
     return train(tokens, targets, vocab_size=task.vocab_size, n_actions=task.n_actions, hidden=hidden,
                  n_steps=n_steps, batch_size=batch_size, lr=lr, seed=seed)
 
-
-@torch.no_grad()
-def sequence_log_probs(model: SequenceModel, tokens, targets) -> np.ndarray:
-    """log pi_theta(y) = sum_t log pi_theta(y_t | prefix) per sequence (all positions labelled)."""
-    tokens_t = _tensor("tokens", tokens, model.vocab_size)
-    targets_t = torch.as_tensor(_check_targets(targets, tokens_t.numpy(), model.n_actions))
-    return model.sequence_log_prob(tokens_t, targets_t).numpy()
