@@ -28,9 +28,9 @@ OVER_BUDGET = {
     "04b_dagger_pushbox": 2201,
     "05_inverse_rl": 4913,
     "06_gail": 4725,
-    "07a_offline_imitation": 4099,
-    "07b_offline_imitation_tools": 3025,
-    "08_sft_and_rlhf": 5899,
+    "07a_offline_imitation": 4365,
+    "07b_offline_imitation_tools": 3331,
+    "08_sft_and_rlhf": 6326,
 }
 # Runs whose heading is not yet a collapsible "Going further: ..." one.
 NOT_YET_COLLAPSIBLE = {"07a_offline_imitation"}

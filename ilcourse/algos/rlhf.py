@@ -155,13 +155,13 @@ def train_reward_models(task: PreferenceTask, datasets, *, weight_decay, n_steps
     for j, (a, b, a_preferred) in enumerate(datasets):
         _check_pairs("a", np.asarray(a), "b", np.asarray(b))
         _check_pairs("a", np.asarray(a), "a_preferred", np.asarray(a_preferred))
-        z = np.asarray(a_preferred)
-        if z.ndim != 1 or not np.isin(z, (0, 1)).all():
-            raise ValueError(f"a_preferred must be a 1-D array of 0/1 labels, got {z!r}")
+        z_j = np.asarray(a_preferred)
+        if z_j.ndim != 1 or not np.isin(z_j, (0, 1)).all():
+            raise ValueError(f"a_preferred must be a 1-D array of 0/1 labels, got {z_j!r}")
         index_a.append(reply_index(task, a))
         index_b.append(reply_index(task, b))
-        labels.append(z)
-        owner.append(np.full(len(z), j))
+        labels.append(z_j)
+        owner.append(np.full(len(z_j), j))
     # every reply's features once: r_phi over all replies is one product, and each pair reads two of them
     # float64: a constant added to every word's weight at one position changes no reward difference, and
     # Adam, which scales each weight's step by its own gradient, turns float32 rounding along such
@@ -178,7 +178,7 @@ def train_reward_models(task: PreferenceTask, datasets, *, weight_decay, n_steps
     w = torch.zeros(len(datasets), phi.shape[1], dtype=torch.float64, requires_grad=True)
     optimizer = torch.optim.Adam([w], lr=lr)
     logsig = torch.nn.functional.logsigmoid
-    history = {"loss": []}
+    history: dict[str, list[float]] = {"loss": []}
     for _ in tqdm(range(n_steps), desc="reward model", disable=not verbose):
         reward = (w @ phi.T).reshape(-1)                        # r_phi of every model j on every reply
         d = reward[flat_a] - reward[flat_b]                     # r_phi(y_a) - r_phi(y_b), every pair
@@ -230,7 +230,7 @@ def kl_regularised_optimum(log_pi_ref, reward, beta: float) -> np.ndarray:
 
 def overoptimisation_curve(log_pi_ref, proxy, gold, betas) -> dict:
     """Exact KL(pi_beta || pi_ref), E[proxy] and E[gold] along pi_beta for each beta in ``betas``."""
-    out = {"beta": [], "kl": [], "proxy": [], "gold": []}
+    out: dict[str, list[float]] = {"beta": [], "kl": [], "proxy": [], "gold": []}
     for beta in betas:
         log_pi = kl_regularised_optimum(log_pi_ref, proxy, beta)
         p = np.exp(log_pi)
@@ -307,7 +307,7 @@ def optimise_policy(model: SequenceModel, task: PreferenceTask, reward, *, beta:
     gold_np = None if gold is None else np.asarray(gold, dtype=np.float64)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     gen = torch.Generator().manual_seed(seed)
-    history = {"step": [], "kl": [], "proxy": [], "gold": [], "objective": []}
+    history: dict[str, list[float]] = {"step": [], "kl": [], "proxy": [], "gold": [], "objective": []}
 
     def record(step):
         log_pi = policy_log_probs(model, task)
@@ -367,7 +367,7 @@ def softmax_gradient_path(log_pi_ref, reward, gold, *, lr: float = 1.0, n_steps:
     log_ref = np.asarray(log_pi_ref, dtype=np.float64)
     r, g = np.asarray(reward, dtype=np.float64), np.asarray(gold, dtype=np.float64)
     theta = np.broadcast_to(log_ref, r.shape).copy()  # several rewards (rows of r): one path each, in step
-    out = {"kl": [], "proxy": [], "gold": []}
+    out: dict[str, list[float]] = {"kl": [], "proxy": [], "gold": []}
     for _ in range(n_steps + 1):
         top = theta.max(-1, keepdims=True)
         log_pi = theta - top - np.log(np.exp(theta - top).sum(-1, keepdims=True))  # log softmax(theta)
@@ -452,7 +452,7 @@ def train_dpo(model: SequenceModel, task: PreferenceTask, a, b, a_preferred, *, 
     ref_a, ref_b = ref[pos_a], ref[pos_b]
     torch.manual_seed(seed)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
-    history = {"loss": []}
+    history: dict[str, list[float]] = {"loss": []}
     for _ in range(n_steps):
         log_pi = model.sequence_log_prob(tokens, targets)
         # ALGO LOGIC: Bradley-Terry on the implicit rewards beta log(pi / pi_ref) of the compared replies
@@ -485,8 +485,8 @@ def iterated_rlhf(task: PreferenceTask, log_pi_ref, *, n_rounds: int, per_round:
     seeds = [seed] if isinstance(seed, (int, np.integer)) else list(seed)
     seqs = task.all_sequences()
     samplers = [np.asarray(log_pi_ref, dtype=np.float64)] * len(seeds)
-    data = [([], [], []) for _ in seeds]
-    out = [[] for _ in seeds]
+    data: list[tuple[list, list, list]] = [([], [], []) for _ in seeds]
+    out: list[list] = [[] for _ in seeds]
     for r in range(n_rounds):
         # ALGO LOGIC: compare replies of the current policy, refit on everything, move the policy
         for (a, b, z), sampler, s in zip(data, samplers, seeds):

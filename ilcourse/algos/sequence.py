@@ -124,7 +124,7 @@ def train(tokens, targets, *, model: SequenceModel | None = None, vocab_size: in
     tokens_t, targets_t = torch.as_tensor(tokens_np), torch.as_tensor(targets_np)
     optimizer = torch.optim.Adam(model.parameters(), lr=lr)
     rng = torch.Generator().manual_seed(seed)
-    history = {"step": [], "loss": []}
+    history: dict[str, list[float]] = {"step": [], "loss": []}
     for step in tqdm(range(1, n_steps + 1), desc="teacher forcing", disable=not verbose):
         idx = torch.randint(len(tokens_t), (min(batch_size, len(tokens_t)),), generator=rng)
         loss = teacher_forcing_loss(model, tokens_t[idx], targets_t[idx])  # ALGO LOGIC: eq. (1)
@@ -163,7 +163,9 @@ def prefix_transitions(tokens, targets) -> Transitions:
 def as_bc_policy(model: SequenceModel, max_len: int) -> CategoricalPolicy:
     """The model as bc.py's CategoricalPolicy over prefixes of up to ``max_len`` tokens (shares weights)."""
     policy = CategoricalPolicy(max_len, model.n_actions, hidden=())
-    policy.net = _PrefixNet(model)  # the normaliser stays the identity (mean 0, std 1)
+    # the normaliser stays the identity (mean 0, std 1); the policy only calls its net, so any module
+    # mapping observations to logits fits where mlp() put an nn.Sequential
+    policy.net = _PrefixNet(model)  # type: ignore[assignment]
     return policy
 
 
