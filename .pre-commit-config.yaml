@@ -5,8 +5,8 @@ repos:
   - repo: local
     hooks:
       - id: ruff
-        name: ruff (package, tests, benchmarks, grading)
-        entry: .venv/bin/ruff check ilcourse tests benchmarks grading
+        name: ruff (package, tests, scripts, notebooks)
+        entry: .venv/bin/ruff check ilcourse tests benchmarks grading hub deploy book templates notebooks
         language: system
         pass_filenames: false
         types: [python]
@@ -19,6 +19,12 @@ repos:
       - id: import-linter
         name: import-linter (the layers and the algorithm edges)
         entry: .venv/bin/lint-imports --no-logo --cache-dir artifacts/.import_linter_cache
+        language: system
+        pass_filenames: false
+        types: [python]
+      - id: mypy
+        name: mypy (the package)
+        entry: .venv/bin/mypy ilcourse
         language: system
         pass_filenames: false
         types: [python]

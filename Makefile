@@ -40,10 +40,13 @@ ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STUDENT_STAMP)
 	$(VENV)/bin/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(ROOT_FLAG) $(JUPYTER_ARGS)
 
-# ruff, then the import-linter contracts of pyproject.toml (the one-way layers; algorithms import only what they extend).
+# ruff (the package, tests, scripts and the notebooks: notebooks/ruff.toml), the import-linter contracts of
+# pyproject.toml (the one-way layers; algorithms import only what they extend), then the type checker on the
+# package ([tool.mypy] in pyproject.toml).
 lint: setup notebooks-clean
-	$(VENV)/bin/ruff check ilcourse tests benchmarks grading hub deploy
+	$(VENV)/bin/ruff check ilcourse tests benchmarks grading hub deploy book templates notebooks
 	$(VENV)/bin/lint-imports --no-logo --cache-dir artifacts/.import_linter_cache
+	$(VENV)/bin/mypy ilcourse
 
 # Notebooks are committed without outputs (students run them; a diff shows only what changed).
 notebooks-clean: setup
