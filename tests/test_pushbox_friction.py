@@ -3,19 +3,14 @@ slides off an off-centre push that a grippy box follows, and the expert still pu
 
 import numpy as np
 import pytest
+from test_pushbox import run_episode
 
 from ilcourse.envs.pushbox import PushBoxEnv, PushBoxExpert
 
 
 def expert_episode(env, seed):
-    expert = PushBoxExpert(env)
-    obs, info = env.reset(seed=seed)
-    observations = [obs]
-    for _ in range(env.horizon):
-        obs, _, terminated, truncated, info = env.step(expert(obs))
-        observations.append(obs)
-        if terminated or truncated:
-            break
+    """The expert's episode: its observations as one array, and the last info."""
+    observations, info = run_episode(env, PushBoxExpert(env), seed)
     return np.array(observations), info
 
 
