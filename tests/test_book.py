@@ -144,9 +144,11 @@ def test_maths_figure_and_landing_page(site):
         assert file.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{src} is not a PNG"
     # the going-further run: its heading in view, its prose in a closed dropdown, its code hidden
     assert "Going further: a folded detail" in dom
-    fold = re.search(r"<details[^>]*>(.*?)</details>", dom, re.S)
-    assert fold and "FOLDED-PROSE" in fold.group(1), "the going-further prose is not folded"
-    assert "open" not in re.search(r"<details[^>]*>", dom).group(0), "the fold is open"
+    # (the sidebar's table of contents has <details> blocks of its own: find the one with the prose)
+    folds = [m.group(1) for m in re.finditer(r"<details([^>]*)>(.*?)</details>", dom, re.S)
+             if "FOLDED-PROSE" in m.group(2)]
+    assert folds, "the going-further prose is not folded"
+    assert "open" not in folds[0], f"the fold is open: <details{folds[0]}>"
     assert "folded_code" in dom and re.search(r"<details[^>]*hide[^>]*>|tag_hide-cell", dom), \
         "the going-further code cell is not hidden"
     intro, _ = _open(browser, html / "intro.html", tmp, "intro")
