@@ -33,7 +33,7 @@ OVER_BUDGET = {
     "08_sft_and_rlhf": 6326,
 }
 # Runs whose heading is not yet a collapsible "Going further: ..." one.
-NOT_YET_COLLAPSIBLE = {"07a_offline_imitation"}
+NOT_YET_COLLAPSIBLE: set[str] = set()
 
 
 def _md(source, tags=()):
