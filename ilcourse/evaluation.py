@@ -322,6 +322,15 @@ def _paired(a, b) -> tuple[np.ndarray, np.ndarray]:
 
 
 
+def _bounds(bounds) -> tuple[float, float]:
+    if not (isinstance(bounds, (tuple, list)) and len(bounds) == 2):
+        raise TypeError(f"bounds must be a pair (lo, hi), got {bounds!r}")
+    lo, hi = check_number("bounds[0]", bounds[0]), check_number("bounds[1]", bounds[1])
+    if not lo < hi:
+        raise ValueError(f"bounds must have lo < hi, got {tuple(bounds)}")
+    return float(lo), float(hi)
+
+
 def _level(level) -> float:
     """A confidence level, in (0, 1) (through the shared check, so its messages are the package's)."""
     return check_number("level", level, 0.0, 1.0, low_open=True, high_open=True,
@@ -421,17 +430,38 @@ def _t_interval(x: np.ndarray, level: float, proportion: bool) -> Interval:
     return Interval(estimate, estimate - half, estimate + half, level)
 
 
-def mean_ci(values, *, level: float = 0.95) -> Interval:
+def mean_ci(values, *, level: float = 0.95, bounds: tuple[float, float] | None = None) -> Interval:
     """Interval for the mean of ``values`` under the crossed design (module docstring).
 
     ``values`` (n_seeds, n_episodes): one algorithm trained with n_seeds seeds, each evaluated on
     the same episodes: the ANOVA variance with t on n_seeds - 1 degrees of freedom.
     ``values`` (n_episodes,): one policy's episodes, t on n_episodes - 1.
     Success (only 0s and 1s): formed on the logit scale, inside [0, 1]; Clopper-Pearson at 0 or 1.
+
+    ``bounds=(lo, hi)``: the values are known to lie in [lo, hi] (a rate or an accuracy per seed:
+    ``bounds=(0, 1)``). The interval is then formed on the logit scale of (x - lo) / (hi - lo), as
+    for a success rate, so it stays inside the bounds: a plain t interval of rates near 1 runs past
+    1 (0.97 +- 0.05). Values outside the bounds are an error, never clipped. Values all on the
+    bounds are read as 0/1 outcomes (Clopper-Pearson at 0 or 1, as above). Coverage, simulated in
+    ``tests/test_evaluation.py`` (crossed model on the logit scale, 3 and 5 seeds): >= 93 % except
+    where a large seed effect meets a rate near 1 (seeds' rates skewed from ~0.7 to ~0.99), where
+    it is ~92 % against the plain t interval's ~88 %; with so few seeds no symmetric-scale method
+    corrects that skew, so read such intervals as approximate.
     """
     x = _values("values", values)
     level = _level(level)
-    return _t_interval(x, level, proportion=bool(np.all((x == 0) | (x == 1))))
+    if bounds is None:
+        return _t_interval(x, level, proportion=bool(np.all((x == 0) | (x == 1))))
+    lo, hi = _bounds(bounds)
+    if x.min() < lo or x.max() > hi:
+        raise ValueError(f"values must lie inside bounds [{lo}, {hi}], got values from {x.min()} to "
+                         f"{x.max()}")
+    # Inside the bounds, at least one value off them means a mean strictly inside: the logit of
+    # the scaled mean exists. All on the bounds (0/1 outcomes) is the success-rate case.
+    u = (x - lo) / (hi - lo)
+    ci = _t_interval(u, level, proportion=True)
+    scale = hi - lo
+    return Interval(lo + scale * ci.estimate, lo + scale * ci.low, lo + scale * ci.high, ci.level)
 
 
 def difference_ci(a, b, *, level: float = 0.95) -> Interval:

@@ -303,3 +303,60 @@ def test_crossed_interval_widens_with_a_seed_effect_the_nested_variance_formula_
     paired = difference_ci(shared, other)
     assert paired.high - paired.low < 0.3 * (mean_ci(shared).high - mean_ci(shared).low)
     assert paired.low > 0.1
+
+
+@pytest.mark.parametrize("n_seeds", [5, 3])
+@pytest.mark.parametrize("centre", [0.7, 0.95])
+def test_bounded_rates_keep_their_95_percent_and_stay_inside_the_bounds(n_seeds, centre):
+    """Rates in [0, 1] that are not 0/1 outcomes (an accuracy per seed and rater, a per-seed
+    success rate): the crossed model on the logit scale, y = expit(logit c + a_s + b_e + r)."""
+    from scipy import special
+
+    rng = np.random.default_rng(7)
+    n_exp, n_eps, coverage, plain, outside_plain = 1000, 20, {}, {}, 0
+    for name, (sigma_seed, sigma_episode) in CROSSED_GRID.items():
+        latent = (special.logit(centre) + rng.normal(0, sigma_seed, (n_exp, n_seeds, 1))
+                  + rng.normal(0, sigma_episode, (n_exp, 1, n_eps))
+                  + rng.normal(0, 0.5, (n_exp, n_seeds, n_eps)))
+        y = special.expit(latent)
+        spread = np.sqrt(sigma_seed**2 + sigma_episode**2 + 0.25)
+        big = special.logit(centre) + spread * rng.normal(size=400_000)
+        truth = float(special.expit(big).mean())
+        cis = [mean_ci(v, bounds=(0, 1)) for v in y]
+        assert all(0.0 <= c.low <= c.estimate <= c.high <= 1.0 for c in cis)
+        coverage[name] = np.mean([c.low <= truth <= c.high for c in cis])
+        plain_cis = [mean_ci(v) for v in y]
+        plain[name] = np.mean([c.low <= truth <= c.high for c in plain_cis])
+        outside_plain += sum(c.high > 1.0 for c in plain_cis)
+    print(f"\n{n_seeds} seeds x {n_eps}, rates around {centre}: bounded {coverage}, plain t {plain}; "
+          f"plain t intervals past 1: {outside_plain}")
+    # Never worse than the plain t interval it replaces, and >= 93 % wherever the seeds' rates are
+    # not strongly skewed. The corner where a large seed effect meets a rate near 1 (seed rates
+    # from ~0.7 to ~0.99, 5 seeds) is skewed beyond what a delta method corrects: there the
+    # bounded interval covers ~92 % against the plain interval's ~88 % (evaluation's docstring).
+    assert all(coverage[k] >= plain[k] - 0.01 for k in coverage), (coverage, plain)
+    skewed = {"seed-dominated"} if centre >= 0.95 else set()
+    assert min(v for k, v in coverage.items() if k not in skewed) >= 0.93, coverage
+    assert min(coverage.values()) >= 0.90, coverage
+    if centre == 0.95:
+        assert outside_plain > 0  # the case the bounds exist for: the plain interval leaves [0, 1]
+
+
+def test_bounded_interval_scales_reads_outcomes_and_rejects_values_outside():
+    rates = np.array([[0.91, 0.97, 0.99], [0.95, 0.99, 1.0]])
+    ci = mean_ci(rates, bounds=(0, 1))
+    assert ci.estimate == pytest.approx(rates.mean()) and ci.high < 1.0 and ci.low < ci.estimate
+    # the same rates on a percent scale give the same interval, scaled
+    pct = mean_ci(100 * rates, bounds=(0, 100))
+    assert (pct.low, pct.high) == pytest.approx((100 * ci.low, 100 * ci.high))
+    # 0/1 outcomes with bounds: the success-rate interval, Clopper-Pearson at 1
+    ones = np.ones((5, 100))
+    assert mean_ci(ones, bounds=(0, 1)) == mean_ci(ones)
+    for bad, exc, words in [((0.0, 0.9), ValueError, ["bounds [0.0, 0.9]", "1.0"]),
+                            ((1, 0), ValueError, ["lo < hi", "(1, 0)"]),
+                            (0.5, TypeError, ["bounds", "pair", "0.5"]),
+                            (("a", 1), TypeError, ["bounds[0]"])]:
+        with pytest.raises(exc) as err:
+            mean_ci(rates, bounds=bad)
+        for w in words:
+            assert w in str(err.value), (bad, str(err.value))
