@@ -25,7 +25,6 @@ OVER_BUDGET = {
     "01_tasks_and_experts": 2413,
     "03_compounding_errors": 2898,
     "04_dagger": 5763,
-    "04b_dagger_pushbox": 2201,
     "05_inverse_rl": 4913,
     "06_gail": 4725,
     "07a_offline_imitation": 4365,
