@@ -22,14 +22,7 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 # Each must move its derivation details, extra checks and ablations into going-further runs;
 # the test below fails as soon as one fits (so it leaves the list) or grows.
 OVER_BUDGET = {
-    "01_tasks_and_experts": 2413,
-    "03_compounding_errors": 2898,
-    "04_dagger": 5763,
     "05_inverse_rl": 4913,
-    "06_gail": 4725,
-    "07a_offline_imitation": 4365,
-    "07b_offline_imitation_tools": 3331,
-    "08_sft_and_rlhf": 6326,
 }
 # Runs whose heading is not yet a collapsible "Going further: ..." one.
 NOT_YET_COLLAPSIBLE: set[str] = set()
