@@ -21,9 +21,7 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 # Notebooks whose core path is still over the budget, with the count when this list was made.
 # Each must move its derivation details, extra checks and ablations into going-further runs;
 # the test below fails as soon as one fits (so it leaves the list) or grows.
-OVER_BUDGET = {
-    "05_inverse_rl": 4913,
-}
+OVER_BUDGET: dict[str, int] = {}
 # Runs whose heading is not yet a collapsible "Going further: ..." one.
 NOT_YET_COLLAPSIBLE: set[str] = set()
 
