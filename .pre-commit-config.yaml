@@ -6,7 +6,7 @@ repos:
     hooks:
       - id: ruff
         name: ruff (package, tests, scripts, notebooks)
-        entry: .venv/bin/ruff check ilcourse tests benchmarks grading hub deploy book templates notebooks
+        entry: .venv/bin/ruff check ilcourse tests benchmarks grading hub deploy book tools templates notebooks
         language: system
         pass_filenames: false
         types: [python]

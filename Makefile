@@ -44,7 +44,7 @@ lab: $(STUDENT_STAMP)
 # pyproject.toml (the one-way layers; algorithms import only what they extend), then the type checker on the
 # package ([tool.mypy] in pyproject.toml).
 lint: setup notebooks-clean
-	$(VENV)/bin/ruff check ilcourse tests benchmarks grading hub deploy book templates notebooks
+	$(VENV)/bin/ruff check ilcourse tests benchmarks grading hub deploy book tools templates notebooks
 	$(VENV)/bin/lint-imports --no-logo --cache-dir artifacts/.import_linter_cache
 	$(VENV)/bin/mypy ilcourse
 
@@ -83,10 +83,10 @@ lock:
 	rm -rf artifacts/lock-venv artifacts/student-lock-venv
 	$(PYTHON) -m venv artifacts/lock-venv
 	artifacts/lock-venv/bin/pip install --quiet torch==2.13.0
-	artifacts/lock-venv/bin/pip install --quiet -e '.[notebooks,dev,grading,datasets,book,hub]'
+	artifacts/lock-venv/bin/pip install --quiet -c requirements/constraints.txt -e '.[notebooks,dev,grading,datasets,book,hub]'
 	artifacts/lock-venv/bin/$(FREEZE) > $(LOCK)
 	$(PYTHON) -m venv artifacts/student-lock-venv
-	artifacts/student-lock-venv/bin/pip install --quiet -c $(LOCK) torch==2.13.0 -e '.[notebooks,grading,datasets]'
+	artifacts/student-lock-venv/bin/pip install --quiet -c $(LOCK) -c requirements/constraints.txt torch==2.13.0 -e '.[notebooks,grading,datasets]'
 	{ sed -n '/^#/p' $(STUDENT_LOCK); artifacts/student-lock-venv/bin/$(FREEZE); } > $(STUDENT_LOCK).new
 	mv $(STUDENT_LOCK).new $(STUDENT_LOCK)
 	rm -rf artifacts/lock-venv artifacts/student-lock-venv
@@ -126,14 +126,14 @@ BOOK_ARGS ?=
 
 # Write pyproject's [project.urls] Repository into every notebook's Colab set-up cell.
 course-repo: setup
-	$(PY) book/course_repo.py
+	$(PY) tools/course_repo.py
 
 book: setup
 	$(PY) book/build.py $(BOOK_ARGS)
 
 # Same seed, same numbers: execute every notebook twice and print every text output that differs.
 reproduce: setup
-	MPLBACKEND=Agg PYTHONHASHSEED=0 $(PY) book/reproduce.py notebooks/*.ipynb
+	MPLBACKEND=Agg PYTHONHASHSEED=0 $(PY) tools/reproduce.py notebooks/*.ipynb
 
 clean:
 	rm -rf $(VENV) artifacts .pytest_cache .ruff_cache

@@ -6,7 +6,7 @@ What makes DAgger fast is the training protocol of each round, compared here sid
 run (same demonstrations, same collection seeds, same evaluation episodes):
 
 - ``cold, 200 epochs``: bc.train's defaults every round (from scratch, 10 % validation split,
-  early stopping). This is ``dagger()``'s default.
+  early stopping). This is ``dagger.train``'s default.
 - ``cold, 40 epochs``: from scratch, 40 epochs, no validation split.
 - ``warm, N steps``: continue from the previous round's weights (the observation normaliser is
   kept, fitted once on the demonstrations) for a fixed budget of N gradient steps per round.
@@ -41,8 +41,8 @@ the same 100 held-out episodes 10,000-10,099; CPU seconds of collection + traini
       400   20000   11.3                    0.94
     success, 5 seeds x the same 100 episodes: 0.960 [0.907, 0.983]
 
-``dagger()``'s defaults are not this protocol (they retrain from scratch with ``bc.train``'s
-defaults, the first row above): notebook 07b calls ``dagger()`` with its own ``bc_kwargs`` and the
+``dagger.train``'s defaults are not this protocol (they retrain from scratch with ``bc.train``'s
+defaults, the first row above): notebook 07b calls ``dagger.train`` with its own ``bc_kwargs`` and the
 default ``warm_start=False``, and a warm default would change its numbers.
 
 ``--bc-budget``: BC at notebook 04's 16,000 labels (its 20 demonstrations plus the expert driving
@@ -84,8 +84,29 @@ episodes), printing the training CPU seconds beside each interval. The rule for 
 before the run: the best setting is the one with the highest selection success; a cheaper one
 replaces it only if it is equivalent to it within 0.05 (its ``difference_ci`` against the best,
 paired by episode, has a lower end >= -0.05), so that a small selection set cannot make BC weaker by
-more than that; the notebook says which setting it took and what the best scored. Results: not
-recorded yet (about 6 CPU minutes on one thread; paste the printed table here with its date).
+more than that; the notebook says which setting it took and what the best scored. Results
+(2026-12-24, one thread on a loaded machine, so the CPU seconds are inflated)::
+
+     batch   steps   CPU s  success on the selection episodes
+       256   2,500     7.6  0.130 [0.046, 0.316]
+       256   5,000    15.3  0.220 [0.105, 0.405]
+       256  10,000    30.6  0.244 [0.167, 0.341]
+       256  20,000    61.1  0.408 [0.246, 0.593]
+       512   2,500    12.3  0.164 [0.085, 0.292]
+       512   5,000    24.5  0.240 [0.146, 0.369]
+       512  10,000    49.1  0.390 [0.251, 0.549]
+       512  20,000    98.2  0.490 [0.309, 0.674]
+      1024   2,500    27.1  0.146 [0.076, 0.263]
+      1024   5,000    54.3  0.304 [0.236, 0.382]
+      1024  10,000   108.6  0.444 [0.355, 0.537]
+      1024  20,000   217.2  0.506 [0.416, 0.595]
+    best: batch 1024, 20,000 steps, 0.506 [0.416, 0.595]
+    cheapest equivalent to it within 0.05: batch 1024, 20,000 steps (217 CPU s)
+
+So by the rule BC's best here is the largest budget, and success is still rising at 20,000 steps:
+convergence is not reached within this sweep. Notebook 04 keeps 10,000 steps for its time budget
+and says so; ``bench_dagger_bc_best.py`` trains BC further (to 80,000 steps, chosen on the same
+selection episodes) and compares DAgger with that BC on the notebook's evaluation episodes.
 
 Usage::
 
@@ -146,14 +167,14 @@ def to_success(kwargs: dict, demos: Transitions, pi_expert, n_rounds: int, seed:
     Phase 2: run DAgger again for exactly that many rounds WITHOUT evaluation and time it (the same
     seeds give the same data and weights), in wall-clock and CPU seconds."""
     env = gym.make("ilcourse/Reacher-v0")
-    _, h = dg.dagger(env, pi_expert, n_rounds=n_rounds, episodes_per_round=10, beta="pure",
-                     initial_data=demos, eval_episodes=100, eval_seed=10_000, seed=seed, **kwargs)
+    _, h = dg.train(env, pi_expert, n_rounds=n_rounds, episodes_per_round=10, beta="pure",
+                    initial_data=demos, eval_episodes=100, eval_seed=10_000, seed=seed, **kwargs)
     reached = [n for n, s in zip(h["round"], h["success"]) if s >= 0.9]
     if not reached:
         return h, None, None, None
     wall, cpu = time.perf_counter(), time.process_time()
-    dg.dagger(env, pi_expert, n_rounds=reached[0], episodes_per_round=10, beta="pure",
-              initial_data=demos, eval_episodes=0, seed=seed, **kwargs)
+    dg.train(env, pi_expert, n_rounds=reached[0], episodes_per_round=10, beta="pure",
+             initial_data=demos, eval_episodes=0, seed=seed, **kwargs)
     return h, reached[0], time.perf_counter() - wall, time.process_time() - cpu
 
 
@@ -190,8 +211,8 @@ def seeds_table(args) -> None:
     for seed in TRAIN_SEEDS:
         demos = Transitions.from_trajectories(rollout(env, pi_expert, 20, seed=50_000 + seed))
         cpu = time.process_time()
-        policy, h = dg.dagger(env, pi_expert, n_rounds=args.rounds, episodes_per_round=10, beta="pure",
-                              initial_data=demos, eval_episodes=0, seed=seed, **kwargs)
+        policy, h = dg.train(env, pi_expert, n_rounds=args.rounds, episodes_per_round=10, beta="pure",
+                             initial_data=demos, eval_episodes=0, seed=seed, **kwargs)
         cpu = time.process_time() - cpu
         result = evaluate(env, policy, EVAL_SEEDS)
         rows.append(result.success.astype(float))

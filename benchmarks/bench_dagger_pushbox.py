@@ -93,7 +93,7 @@ import time
 import numpy as np
 import torch
 
-from ilcourse import stats
+from ilcourse import stats, utils
 from ilcourse.algos import bc, ensemble
 from ilcourse.algos import dagger as dg
 from ilcourse.data import Transitions, rollout
@@ -108,9 +108,9 @@ BC_BUDGETS = (1000, 2000, 4000, 8000)
 
 
 def dagger_runs(env, pi_expert, streams, n_rounds):
-    settings = dict(n_rounds=n_rounds, episodes_per_round=5, beta=dg.exponential_beta(0.5),
+    settings = dict(n_rounds=n_rounds, episodes_per_round=5, beta=utils.exponential_beta(0.5),
                     collect_max_steps=40, warm_start=True, bc_kwargs=TRAIN_KWARGS, eval_episodes=0)
-    return [dg.dagger(env, pi_expert, initial_data=streams[s][np.arange(180)], seed=s, **settings)
+    return [dg.train(env, pi_expert, initial_data=streams[s][np.arange(180)], seed=s, **settings)
             for s in TRAIN_SEEDS]
 
 

@@ -74,8 +74,8 @@ def collect_arms():
         demos = collect.collect([TASK], ROUNDS * PER_ROUND, seed=seed)
         data["BC"].append(demos.transitions()), labels["BC"].append(demos.n_steps)
         for a in ALPHAS:
-            _, hist = dart.dart(TASK, n_rounds=ROUNDS, episodes_per_round=PER_ROUND, alpha=a, fit=round_fit,
-                                seed=seed)
+            _, hist = dart.train(TASK, n_rounds=ROUNDS, episodes_per_round=PER_ROUND, alpha=a, fit=round_fit,
+                                 seed=seed)
             data[f"DART alpha={a:g}"].append(Transitions.from_trajectories(hist["trajectories"]))
             labels[f"DART alpha={a:g}"].append(hist["n_labels"][-1])
             if a == 1.0:
@@ -85,9 +85,9 @@ def collect_arms():
         noisy = collect.collect([TASK], ROUNDS * PER_ROUND, seed=seed, noise_cov=variance)
         data["fixed noise"].append(noisy.transitions()), labels["fixed noise"].append(noisy.n_steps)
         env = TASK.make_env()
-        _, hist = dagger.dagger(env, expert_for(env), n_rounds=ROUNDS, episodes_per_round=PER_ROUND,
-                                bc_kwargs=dict(n_steps=400, lr=5e-3, val_fraction=0.0), eval_episodes=0,
-                                seed=seed)
+        _, hist = dagger.train(env, expert_for(env), n_rounds=ROUNDS, episodes_per_round=PER_ROUND,
+                               bc_kwargs=dict(n_steps=400, lr=5e-3, val_fraction=0.0), eval_episodes=0,
+                               seed=seed)
         data["DAgger"].append(hist["data"]), labels["DAgger"].append(hist["labels"][-1])
     return data, labels, traces
 

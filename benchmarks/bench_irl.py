@@ -53,7 +53,7 @@ def converge_10x10() -> dict:
     mdp = sized_gridworld(10)
     pi_E, _ = soft_optimal_policy(mdp, EXPERT_SCALE * mdp.features @ mdp.theta_true)
     t0 = time.process_time()
-    _, pi, history = maxent_irl.maxent_irl(mdp, expert_policy=pi_E)
+    _, pi, history = maxent_irl.train(mdp, expert_policy=pi_E)
     seconds = time.process_time() - t0
     gap = np.max(np.abs(theory.feature_expectations(mdp, pi) - theory.feature_expectations(mdp, pi_E)))
     return {"seconds": seconds, "iterations": len(history["theta"]), "converged": history["converged"],
@@ -67,8 +67,8 @@ def double_loop(sizes=(5, 8, 12, 16, 20, 24), tol: float = 1e-4, n_iters: int = 
         mdp = sized_gridworld(n)
         pi_E, _ = soft_optimal_policy(mdp, EXPERT_SCALE * mdp.features @ mdp.theta_true)
         t0 = time.process_time()
-        _, _, history = maxent_irl.maxent_irl(mdp, expert_policy=pi_E, features=np.eye(mdp.n_states),
-                                              tol=tol, n_iters=n_iters, lr=lr)
+        _, _, history = maxent_irl.train(mdp, expert_policy=pi_E, features=np.eye(mdp.n_states),
+                                         tol=tol, n_iters=n_iters, lr=lr)
         rows.append({"size": n, "S": mdp.n_states, "T": mdp.horizon, "nnz": int(np.count_nonzero(mdp.P)),
                      "solves": history["n_backward"][-1], "work": history["work"][-1],
                      "converged": history["converged"], "seconds": time.process_time() - t0})

@@ -26,8 +26,7 @@ import time
 import numpy as np
 import torch
 
-from ilcourse.algos import bc, chunking, flow_matching
-from ilcourse.algos.mixture_chunks import train_mixture
+from ilcourse.algos import bc, chunking, flow_matching, mixture_chunks
 from ilcourse.data import Transitions
 from ilcourse.demos.multimodal import CHUNK, EXECUTE, bimodal_demos, make_env
 from ilcourse.envs.steer import mode_switches, passed_side
@@ -84,7 +83,7 @@ def main() -> None:
               f"left {mean_ci(r['left'])} | {cpu[name]:.0f} s CPU", flush=True)
 
     start = time.process_time()
-    mixtures = {s: train_mixture(demos[s], seed=s, n_steps=3000, chunk=CHUNK) for s in seeds}
+    mixtures = {s: mixture_chunks.train(demos[s], seed=s, n_steps=3000, chunk=CHUNK) for s in seeds}
     mixture_cpu = time.process_time() - start
     print(f"mixtures trained: {mixture_cpu:.0f} s CPU for {args.seeds} seeds", flush=True)
     if args.part == "mixture":

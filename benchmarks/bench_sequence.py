@@ -43,17 +43,17 @@ def main() -> None:
     torch.set_num_threads(1)
     task = RunningSum()
     model, _ = timed("SFT: teacher forcing, 400 conversations, 480 steps of 32",
-                     lambda: sq.behaviour_cloning(task, seed=0))
+                     lambda: sq.train_bc(task, seed=0))
     timed("  (half the steps, minibatches of 128: not used, see below)",
-          lambda: sq.behaviour_cloning(task, n_steps=240, batch_size=128, seed=0))
+          lambda: sq.train_bc(task, n_steps=240, batch_size=128, seed=0))
     timed("under-trained SFT (no typos): 50 conversations, 40 steps",
-          lambda: sq.behaviour_cloning(task, n_conversations=50, n_steps=40, seed=0))
+          lambda: sq.train_bc(task, n_conversations=50, n_steps=40, seed=0))
     timed("DAgger: 100 expert + 3 x 100 own conversations, 4 x 120 steps",
-          lambda: sq.dagger(task, typo_rate=0.01, seed=0))
+          lambda: sq.train_dagger(task, typo_rate=0.01, seed=0))
     timed("  (4 x 60 steps, minibatches of 128: not used, see below)",
-          lambda: sq.dagger(task, steps_per_round=60, batch_size=128, typo_rate=0.01, seed=0))
+          lambda: sq.train_dagger(task, steps_per_round=60, batch_size=128, typo_rate=0.01, seed=0))
     timed("noisy SFT (1 % typos, oracle labels): 400 conv., 480 steps",
-          lambda: sq.behaviour_cloning(task, typo_rate=0.01, seed=0))
+          lambda: sq.train_bc(task, typo_rate=0.01, seed=0))
     prompts = task.sample_prompts(200, seed=1)
     c0 = time.process_time()
     for _ in range(5):

@@ -62,11 +62,44 @@ def _write_if_changed(path: Path, text: str) -> None:
         path.write_text(text, encoding="utf-8")
 
 
+NOTICE = re.compile(r"^\s*\*?\s*What to notice:?\s*\*?:?\s*", re.I)
+
+
+def _plain(markdown: str) -> str:
+    """Markdown as one line of plain text for an alt attribute: emphasis, code marks and links
+    dropped, maths kept as written (a screen reader spells it)."""
+    text = re.sub(r"\[([^\]]*)\]\([^)]*\)", r"\1", markdown)
+    parts = re.split(r"(\$[^$]*\$)", text)  # odd parts are maths: their * and _ stay
+    text = "".join(part if k % 2 else re.sub(r"[*_`]", "", part) for k, part in enumerate(parts))
+    return " ".join(text.split())
+
+
+def add_alt_text(nb) -> int:
+    """Every figure's alt text (MyST-NB's ``mystnb.image.alt`` cell metadata) from the "What to
+    notice" caption that follows it: a code cell whose next markdown cell opens with "What to
+    notice" gets that caption, plain, as the alt text of the images it outputs. A cell's own alt
+    text, if it has one, is kept. Returns how many cells got one."""
+    count = 0
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        following = next((c for c in nb.cells[i + 1:] if c.cell_type == "markdown"), None)
+        if following is None or not NOTICE.match(following.source):
+            continue
+        image = cell.metadata.setdefault("mystnb", {}).setdefault("image", {})
+        if not image.get("alt"):
+            image["alt"] = "Figure. What to notice: " + _plain(NOTICE.sub("", following.source, count=1))
+            count += 1
+    return count
+
+
 def _stage_notebook(src: Path, dst: Path) -> None:
-    """The notebook as the site shows it: its going-further runs folded (``core_path``)."""
+    """The notebook as the site shows it: its going-further runs folded (``core_path``), each
+    figure with its alt text (``add_alt_text``)."""
     import nbformat
 
     nb = core_path.render_for_site(nbformat.read(src, as_version=4))
+    add_alt_text(nb)
     dst.parent.mkdir(parents=True, exist_ok=True)
     _write_if_changed(dst, nbformat.writes(nb) + "\n")
 

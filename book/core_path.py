@@ -9,7 +9,8 @@ of the lab's way. Two readers see the tag:
   run of consecutive tagged cells opens with its own heading, ``### Going further: <topic>``
   (any level), and holds only deeper headings, and the next untagged cell is a heading of the
   same or a higher level (or the notebook ends). Collapsing that one heading then hides exactly
-  the run. ``going_further_problems`` checks this.
+  the run. The heading cell carries JupyterLab's ``jp-MarkdownHeadingCollapsed: true``, so the
+  run opens folded and a lab reads straight past it. ``going_further_problems`` checks both.
 - **The website** (``book/build.py``) shows the run's heading, and its cells folded:
   markdown inside a ``dropdown`` (its inner headings become bold lines, since headings inside a
   dropdown break the page's outline) and code cells with MyST-NB's ``hide-cell`` tag.
@@ -26,6 +27,7 @@ import copy
 import re
 
 TAG = "going-further"
+COLLAPSED = "jp-MarkdownHeadingCollapsed"  # JupyterLab's cell metadata for a heading saved folded
 WORD_BUDGET = 1800
 HEADING = re.compile(r"^(#{1,6})\s+(.*\S)\s*$", re.M)
 _MATH = re.compile(r"\$\$.*?\$\$|\$[^$\n]+\$", re.S)
@@ -103,6 +105,9 @@ def going_further_problems(nb) -> list[str]:
             problems.append(f"{where}: a going-further run must open with a heading "
                             f"'Going further: ...', not {nb.cells[start].source[:60]!r}")
             continue
+        if not nb.cells[start].get("metadata", {}).get(COLLAPSED):
+            problems.append(f"{where}: the run's heading cell must carry the metadata {COLLAPSED}: true, so "
+                            f"JupyterLab opens the run folded")
         level = head[0]
         inner = [lv for c in nb.cells[start:stop] for lv in _headings(c)][1:]
         if any(lv <= level for lv in inner):

@@ -8,7 +8,7 @@ never one above (``make lint`` checks it with import-linter; the contract is in 
 
     cli, __main__          the command line (``ilcourse demo ...``)
       ^
-    viz                    plots (matplotlib), 3D replays (meshcat)
+    viz                    plots (matplotlib), 3D replays (scene, replay), the live viewer (live)
       ^
     algos                  one algorithm a file; an algorithm imports only the one it extends
       ^                    (pyproject.toml's second contract lists every such edge: dagger, dart
@@ -17,13 +17,14 @@ never one above (``make lint`` checks it with import-linter; the contract is in 
     theory, stats,         exact analyses of tabular MDPs; statistics of covariate shift;
       diagnose             diagnosing a deployment gap
       ^
-    policies               MLP policies (TabularPolicy re-exported from envs.tabular)
+    policies               MLP policies (the tabular one, TabularPolicy, is in envs.tabular)
       ^
     evaluation             closed-loop success and return, intervals for seeds x episodes
       ^
-    data, formats, collect trajectories, transitions, rollout, files, dataset export
+    data, formats,         trajectories, transitions, rollout, files, dataset export; expert_for
+      collect, experts
       ^
-    envs, experts          the tasks, their exact DP (envs.dp), their scripted experts
+    envs                   the tasks (each with its expert and replay shapes), their exact DP (envs.dp)
       ^
     utils                  seeding, argument validators, beta schedules (imports nothing of ours)
 """

@@ -97,7 +97,8 @@ def run_demo(spec: Demo, args) -> int:
 
     replay_page, viewer_url = None, None
     if result.replay is not None and not args.no_replay:
-        from ilcourse.viz.meshcat import get_viewer, replay
+        from ilcourse.viz.live import get_viewer
+        from ilcourse.viz.replay import replay
 
         learner, env, expert = result.replay
         live = args.html is None

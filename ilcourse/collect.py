@@ -11,7 +11,7 @@ are scanned and kept when the initial observation satisfies the region's predica
 (``episode_seeds``). The same seeds give the same episodes to ``collect`` and to
 ``ilcourse.evaluation.evaluate`` alike.
 
-Collection runs the scripted expert pi_expert (``ilcourse.experts.expert_for``), optionally with
+Collection runs the task's scripted expert pi_expert (``ilcourse.experts.expert_for``), optionally with
 Gaussian noise injected into the EXECUTED action while the RECORDED label stays the expert's
 clean action (DART's collection rule, Laskey et al. 2017; ``ilcourse.algos.dart``)::
 
@@ -38,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 
 import ilcourse.envs  # noqa: F401  (registers the Gymnasium ids)
-from ilcourse.data import Trajectory, Transitions
+from ilcourse.data import Policy, Trajectory, Transitions
 from ilcourse.envs import box_dim
 from ilcourse.envs.pushbox import PushBoxEnv
 from ilcourse.envs.reacher import ReacherEnv
@@ -102,9 +102,10 @@ class Task:
 
     Args:
         name: a label stored with every episode (``Demos.tasks``).
-        env_id: ``ilcourse/Reacher-v0`` or ``ilcourse/PushBox-v0``.
+        env_id: a registered task id (``ilcourse/Reacher-v0``, ``ilcourse/PushBox-v0``, ...).
         env_kwargs: keyword arguments of the env (for example ``{"obstacle": True}``).
-        expert_kwargs: keyword arguments of the expert (for example ``{"side": "random"}``).
+        expert_kwargs: keyword arguments of the task's expert, ``env.make_expert`` (for example
+            ``{"side": "random"}``).
         region: a predicate on the initial observation (``TargetSector``, ``GoalBox``) or None.
         actuator_gain: the env executes ``actuator_gain * a`` (1.0: unchanged dynamics).
     """
@@ -186,7 +187,7 @@ def check_noise_cov(noise_cov, act_dim: int) -> np.ndarray:
 
 
 def rollout_expert(task: Task, seeds: Sequence[int], noise_cov=0.0, noise_seed: int = 0,
-                   policy=None) -> list[Trajectory]:
+                   policy: Policy | None = None) -> list[Trajectory]:
     """Episodes of ``task`` from ``env.reset(seed=s)`` for each ``s`` in ``seeds``.
 
     The recorded action is ``pi_expert(s_t)``; the executed one is ``a_exec + eta`` with

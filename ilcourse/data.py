@@ -38,7 +38,7 @@ def _as_array(name: str, value) -> np.ndarray:
     return arr
 
 
-def _check_trajectories(trajectories) -> list:
+def check_trajectories(trajectories) -> list:
     """``trajectories`` as a non-empty list of Trajectory, or an error naming the bad entry."""
     trajectories = list(trajectories)
     if not trajectories:
@@ -139,7 +139,7 @@ class Transitions:
     def from_trajectories(cls, trajectories: Sequence[Trajectory]) -> Transitions:
         """Flatten episodes into (s_t, a_t) pairs, dropping each episode's last observation s_T
         (no action was taken there)."""
-        trajectories = _check_trajectories(trajectories)
+        trajectories = check_trajectories(trajectories)
         obs = np.concatenate([t.obs[:-1] for t in trajectories])
         acts = np.concatenate([t.acts for t in trajectories])
         return cls(obs, acts)
@@ -278,7 +278,10 @@ def rollout_from(env, policy: Policy, state: dict, *, seed: int | None = None,
 # --------------------------------------------------------------------------------------
 
 
-def _jsonable(value, where: str):
+def to_jsonable(value, where: str):
+    """``value`` (an ``infos`` entry) as plain JSON: numpy scalars as numbers, arrays as
+    ``{"__ndarray__": list, "dtype": str}`` (``from_jsonable`` inverts it); a TypeError naming
+    ``where`` for anything else."""
     if isinstance(value, (np.bool_, bool)):
         return bool(value)
     if isinstance(value, np.integer):
@@ -288,9 +291,9 @@ def _jsonable(value, where: str):
     if isinstance(value, np.ndarray):
         return {"__ndarray__": value.tolist(), "dtype": str(value.dtype)}
     if isinstance(value, dict):
-        return {str(k): _jsonable(v, f"{where}[{k!r}]") for k, v in value.items()}
+        return {str(k): to_jsonable(v, f"{where}[{k!r}]") for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v, where) for v in value]
+        return [to_jsonable(v, where) for v in value]
     if value is None or isinstance(value, (str, int, float)):
         return value
     raise TypeError(
@@ -299,24 +302,25 @@ def _jsonable(value, where: str):
     )
 
 
-def _from_json(value):
+def from_jsonable(value):
+    """The inverse of ``to_jsonable``: arrays back from their ``{"__ndarray__", "dtype"}`` form."""
     if isinstance(value, dict):
         if set(value) == {"__ndarray__", "dtype"}:
             return np.asarray(value["__ndarray__"], dtype=value["dtype"])
-        return {k: _from_json(v) for k, v in value.items()}
+        return {k: from_jsonable(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_from_json(v) for v in value]
+        return [from_jsonable(v) for v in value]
     return value
 
 
 def save(path: str | os.PathLike, trajectories: Sequence[Trajectory]) -> Path:
     """Write trajectories to ``path`` (``.npz``, format version ``FORMAT_VERSION``)."""
     path = Path(path)
-    trajectories = _check_trajectories(trajectories)
+    trajectories = check_trajectories(trajectories)
     has_rews = [t.rews is not None for t in trajectories]
     has_infos = [t.infos is not None for t in trajectories]
     infos = [
-        _jsonable(t.infos, f"trajectories[{i}].infos") if t.infos is not None else None
+        to_jsonable(t.infos, f"trajectories[{i}].infos") if t.infos is not None else None
         for i, t in enumerate(trajectories)
     ]
     arrays: dict[str, Any] = {  # Any: numpy's stub would read a bool among them as allow_pickle
@@ -392,7 +396,7 @@ def load(path: str | os.PathLike) -> list[Trajectory]:
                 obs=data["obs"][o : o + T + 1],
                 acts=data["acts"][a : a + T],
                 rews=data["rews"][a : a + T] if data["has_rews"][i] else None,
-                infos=_from_json(infos[i]) if data["has_infos"][i] else None,
+                infos=from_jsonable(infos[i]) if data["has_infos"][i] else None,
                 terminal=bool(data["terminal"][i]),
             )
         )

@@ -284,7 +284,7 @@ def gap_values(in_group, outcome) -> np.ndarray:
         gap_s + E [g_se (y_se - p_in,s) / n_in,s - (1 - g_se) (y_se - p_out,s) / n_out,s],
 
     so each row averages exactly to gap_s and ``mean_ci`` of the result is the crossed-design
-    interval of the mean gap (``tests/test_coverage.py`` checks its coverage). Every seed must
+    interval of the mean gap (``tests/test_diagnose.py`` checks its coverage). Every seed must
     have episodes on both sides; a seed without either has no gap, and ValueError says which.
     """
     g = np.asarray(in_group, dtype=bool)

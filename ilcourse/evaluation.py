@@ -494,7 +494,7 @@ def ratio_ci(numerator, denominator, *, level: float = 0.95) -> Interval:
     Arrays whose columns are different episodes ((S, E) and (S, M), or 1-D of any lengths for one
     policy): Var(log R) = Var(N)/N^2 + Var(D)/D^2 - 2 Cov(N, D)/(N D), each variance the crossed
     estimate of its own array and the covariance that of the seed means (row i of both arrays is
-    one trained policy). ``tests/test_stats_ratio.py`` checks coverage by simulation.
+    one trained policy). ``tests/test_evaluation.py`` checks coverage by simulation.
     """
     from scipy import stats as scipy_stats
 

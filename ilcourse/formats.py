@@ -62,7 +62,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilcourse.data import Trajectory, _check_trajectories, _from_json, _jsonable
+from ilcourse.data import Trajectory, check_trajectories, from_jsonable, to_jsonable
 
 LEROBOT_VERSION = "v3.0"
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
@@ -173,7 +173,7 @@ def to_lerobot(root, trajectories: Sequence[Trajectory], *, fps: float = 50.0,
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    trajectories = _check_trajectories(trajectories)
+    trajectories = check_trajectories(trajectories)
     obs_shape, act_shape = _check_shapes(trajectories)
     if len(obs_shape) != 1 or len(act_shape) != 1:
         raise ValueError(f"LeRobot export needs flat vectors, got obs {obs_shape} and acts {act_shape} "
@@ -229,7 +229,7 @@ def to_lerobot(root, trajectories: Sequence[Trajectory], *, fps: float = 50.0,
         "ilcourse/terminal": pa.array([t.terminal for t in trajectories]),
         "ilcourse/has_rewards": pa.array([t.rews is not None for t in trajectories]),
         "ilcourse/infos_json": pa.array([
-            json.dumps(_jsonable(t.infos, f"trajectories[{i}].infos")) if t.infos is not None else None
+            json.dumps(to_jsonable(t.infos, f"trajectories[{i}].infos")) if t.infos is not None else None
             for i, t in enumerate(trajectories)], type=pa.string()),
     })
     features = {name: _feature(arr) for name, arr in columns.items()}
@@ -382,7 +382,7 @@ def from_lerobot(root) -> tuple[list[Trajectory], list[str]]:
             obs=np.concatenate([obs[a:b], final[e:e + 1]]), acts=acts[a:b],
             rews=(rews[a:b].copy() if rews is not None and episodes["ilcourse/has_rewards"][e].as_py()
                   else None),
-            infos=_from_json(json.loads(infos_json)) if infos_json is not None else None,
+            infos=from_jsonable(json.loads(infos_json)) if infos_json is not None else None,
             terminal=episodes["ilcourse/terminal"][e].as_py()))
         tasks.append(episodes["tasks"][e].as_py()[0])
     return trajectories, tasks
@@ -553,7 +553,7 @@ def to_minari(root, dataset_id: str, trajectories: Sequence[Trajectory], *, env=
     from minari.data_collector import EpisodeBuffer
     from minari.namespace import NAMESPACE_METADATA_FILENAME
 
-    trajectories = _check_trajectories(trajectories)
+    trajectories = check_trajectories(trajectories)
     obs_shape, act_shape = _check_shapes(trajectories)
     dataset_id = _check_minari_id(dataset_id)
     n = len(trajectories)

@@ -15,7 +15,7 @@ GaussianMixturePolicy  sum_k w_k N(mu_k, sigma_k)  mixture NLL (keeps several mo
 
 MSE is the Gaussian NLL with a fixed sigma, up to a constant and a factor 1 / (2 sigma^2).
 ``TabularPolicy`` (a table pi[s, a]) is defined beside the tabular MDPs, in ``ilcourse.envs.tabular``
-(their experts are tabular policies too), and re-exported here.
+(their experts are tabular policies too); import it from there.
 """
 
 from __future__ import annotations
@@ -28,7 +28,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from ilcourse.envs.tabular import TabularPolicy  # noqa: F401  (one class: the tabular MDPs' policies)
 from ilcourse.utils import check_positive, check_positive_int
 
 # The course's networks are tiny (two layers of 64): on a laptop CPU one thread is several

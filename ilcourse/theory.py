@@ -4,7 +4,7 @@ the exact analyses of imitation (the idealised learner ``imitate_with_error``, `
 
 A policy is an array: ``pi[s, a] = pi(a | s)`` (stationary, shape (S, A)) or ``pi[t, s, a]``
 (time-dependent, shape (T, S, A)); every function takes both. An object with a ``probs`` table
-(a ``TabularPolicy``, e.g. the expert ``optimal_expert(mdp)``) is read as its table.
+(a ``TabularPolicy``, e.g. the expert ``envs.dp.optimal_expert(mdp)``) is read as its table.
 Costs follow ``ilcourse.envs.tabular``: C(s, a) in [0, 1], t = 0 .. T-1, and ``horizon``
 defaults to ``mdp.horizon``.
 
@@ -21,18 +21,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcourse.envs.dp import (  # noqa: F401  (re-exported: theory is where notebooks look)
-    TIE_TOLERANCE,
-    _check_mdp,
-    _horizon,
-    _per_state_action,
-    optimal_expert,
-    optimal_policy,
-    optimal_q,
-    soft_optimal_policy,
-)
+from ilcourse.envs.dp import check_mdp, optimal_q, per_state_action
 from ilcourse.envs.tabular import TabularMDP
-from ilcourse.utils import beta_at, beta_schedule, check_number, check_positive_int, check_probability
+from ilcourse.utils import (
+    beta_at,
+    beta_schedule,
+    check_horizon,
+    check_number,
+    check_positive_int,
+    check_probability,
+)
 
 
 def policy_table(mdp: TabularMDP, pi, horizon: int, name: str = "pi") -> np.ndarray:
@@ -52,8 +50,6 @@ def policy_table(mdp: TabularMDP, pi, horizon: int, name: str = "pi") -> np.ndar
     return pi
 
 
-_policy = policy_table  # this module's short name for it
-
 
 # ---------------------------------------------------------------------------------------------
 # Where a policy goes, and what it costs
@@ -65,9 +61,9 @@ def state_distributions(mdp, pi, horizon: int | None = None) -> np.ndarray:
 
         d^0 = mu0,   d^{t+1}(s') = sum_{s, a} d^t(s) pi_t(a | s) P(s' | s, a).
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    pi = _policy(mdp, pi, T)
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    pi = policy_table(mdp, pi, T)
     d = np.zeros((T, mdp.n_states))
     d[0] = mdp.mu0
     for t in range(T - 1):
@@ -93,18 +89,18 @@ def expected_cost(mdp, pi, horizon: int | None = None, cost=None) -> float:
 
     ``cost`` (S,) or (S, A) replaces ``mdp.cost`` (e.g. to score a policy under another cost).
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    C = mdp.cost if cost is None else _per_state_action(mdp, cost, "cost")
-    pi = _policy(mdp, pi, T)
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    C = mdp.cost if cost is None else per_state_action(mdp, cost, "cost")
+    pi = policy_table(mdp, pi, T)
     d = state_distributions(mdp, pi, T)
     return float(np.einsum("ts,tsa,sa->", d, pi, C))
 
 
 def expected_return(mdp, pi, horizon: int | None = None, reward=None) -> float:
     """sum_t E[r(s_t, a_t)] with ``reward`` (S,) or (S, A), default r = -C (so it is -J(pi))."""
-    mdp = _check_mdp(mdp)
-    r = -mdp.cost if reward is None else _per_state_action(mdp, reward, "reward")
+    mdp = check_mdp(mdp)
+    r = -mdp.cost if reward is None else per_state_action(mdp, reward, "reward")
     return -expected_cost(mdp, pi, horizon, cost=-r)
 
 
@@ -116,9 +112,9 @@ def policy_occupancy(mdp, pi, horizon: int | None = None) -> np.ndarray:
     (``tabular_gail.occupancy``), feature expectations its sum against the features
     (``occupancy_features``); ``discounted_occupancy`` is the infinite-horizon discounted one.
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    pi = _policy(mdp, pi, T)
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    pi = policy_table(mdp, pi, T)
     return state_distributions(mdp, pi, T)[:, :, None] * pi
 
 
@@ -141,7 +137,7 @@ def feature_expectations(mdp, pi, horizon: int | None = None) -> np.ndarray:
 
     MaxEnt IRL matches these between the learner and the expert.
     """
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     return occupancy_features(policy_occupancy(mdp, pi, horizon), mdp.features)
 
 
@@ -149,7 +145,7 @@ def discounted_occupancy(mdp, pi, *, gamma: float = 0.9) -> np.ndarray:
     """rho_pi(s, a, s') = (1 - gamma) sum_t gamma^t Pr(s_t = s, a_t = a, s_{t+1} = s'), shape (S, A, S),
     a distribution (sums to 1), for a stationary pi (S, A): the infinite-horizon discounted occupancy
     of AIRL's theory. The state part solves d = (1 - gamma) mu0 + gamma P_pi^T d exactly."""
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     gamma = check_number("gamma", gamma, 0.0, 1.0, high_open=True)  # discounted, infinite horizon
     pi = np.asarray(getattr(pi, "probs", pi), dtype=float)
     if pi.shape != (mdp.n_states, mdp.n_actions):
@@ -200,10 +196,10 @@ def policy_q(mdp, pi, horizon: int | None = None, cost=None) -> tuple[np.ndarray
     the average over pi, and equals ``policy_q`` of any policy optimal at every step and state, such
     as ``optimal_policy``'s.)
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    C = mdp.cost if cost is None else _per_state_action(mdp, cost, "cost")
-    pi = _policy(mdp, pi, T)
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    C = mdp.cost if cost is None else per_state_action(mdp, cost, "cost")
+    pi = policy_table(mdp, pi, T)
     Q = np.zeros((T, mdp.n_states, mdp.n_actions))
     V = np.zeros((T + 1, mdp.n_states))
     for t in reversed(range(T)):
@@ -305,10 +301,10 @@ def per_step_errors(mdp, pi, pi_expert, horizon: int | None = None,
     Their mean is ``per_step_error`` (the epsilon of Ross & Bagnell 2010, Thm 2.1, for
     ``under='expert'``); ``pi_expert`` must be deterministic.
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    pi = _policy(mdp, pi, T)
-    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    pi = policy_table(mdp, pi, T)
+    pi_e = policy_table(mdp, pi_expert, T, name="pi_expert")
     if not np.all((pi_e == 0) | (pi_e == 1)):
         raise ValueError("pi_expert must be deterministic (every row one-hot)")
     if under not in ("expert", "learner"):
@@ -337,10 +333,10 @@ def bc_gap_decomposition(mdp, pi, pi_expert, horizon: int | None = None) -> dict
     Returns a dict of floats: ``gap``, ``shift``, ``on_expert``, ``sum_tv``, ``coupling``,
     ``T_eps``, ``epsilon`` and ``bound`` (= ``bc_bound(T, epsilon)``).
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
-    pi = _policy(mdp, pi, T)
-    pi_e = _policy(mdp, pi_expert, T, name="pi_expert")
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
+    pi = policy_table(mdp, pi, T)
+    pi_e = policy_table(mdp, pi_expert, T, name="pi_expert")
     eps_t = per_step_errors(mdp, pi, pi_e, T)
     d, d_e = state_distributions(mdp, pi, T), state_distributions(mdp, pi_e, T)
     c_pi = np.einsum("tsa,sa->ts", pi, mdp.cost)  # expected cost of pi's action at (t, s)
@@ -415,7 +411,7 @@ def imitate_with_error(mdp, pi_expert, epsilon: float, known_states, default="un
         pi_expert: a deterministic (S, A) table, or a ``TabularPolicy`` (its ``probs``).
         known_states: state indices, or an (S,) bool mask.
     """
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     S, A = mdp.n_states, mdp.n_actions
     table = np.asarray(getattr(pi_expert, "probs", pi_expert), dtype=float)
     if table.shape != (S, A) or not np.all((table == 0) | (table == 1)) or not np.all(
@@ -469,10 +465,10 @@ def sample_visited_states(mdp, pi, n_episodes: int, horizon: int | None = None,
 
     The episodes are simulated from P and mu0 directly (all at once), seeded by ``seed``.
     """
-    mdp = _check_mdp(mdp)
-    T = _horizon(mdp, horizon)
+    mdp = check_mdp(mdp)
+    T = check_horizon(horizon, default=mdp.horizon)
     n_episodes = check_positive_int("n_episodes", n_episodes)
-    pi = _policy(mdp, pi, T)
+    pi = policy_table(mdp, pi, T)
     rng = np.random.default_rng(seed)
 
     def draw(probs):  # one categorical draw per row of probs (n, K), by inverting the CDF
@@ -508,7 +504,7 @@ def tabular_dagger(mdp, pi_expert, epsilon: float, n_rounds: int = 5, beta="pure
     ``beta``, ``J`` (exact expected total cost of pi_n), ``known_states`` (how many states have
     labels) and ``epsilon_learner`` (the 0-1 loss on the learner's own distribution).
     """
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     beta_fn = beta_schedule(beta, n_rounds)
     if episodes_per_round is not None:
         episodes_per_round = check_positive_int("episodes_per_round", episodes_per_round)

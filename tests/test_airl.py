@@ -23,7 +23,7 @@ def _expert(mdp):
 def new_wall_airl():
     mdp, _ = transfer_pairs()["new wall"]
     r, pi_e, *_ = _expert(mdp)
-    return airl.tabular_airl(mdp, pi_e, gamma=GAMMA)
+    return airl.train(mdp, pi_e, gamma=GAMMA)
 
 
 def test_soft_value_iteration_is_the_soft_bellman_fixed_point():
@@ -74,7 +74,7 @@ def test_transfer_new_wall_airl_g_reoptimised_is_optimal_gail_d_is_not(new_wall_
     assert abs(out["return_irl"] - out["return_optimal"]) < 1e-9
     # GAIL: D is ~1/2 on every visited pair at its equilibrium, so as a reward it carries nothing.
     rho_e = tabular_gail.occupancy(mdp, pi_e)
-    pi_gail, hist = tabular_gail.tabular_gail(mdp, rho_e)
+    pi_gail, hist = tabular_gail.train(mdp, rho_e)
     assert hist["js"][-1] < 1e-6
     rho_gail = tabular_gail.occupancy(mdp, pi_gail)
     D = np.clip(tabular_gail.optimal_discriminator(rho_e, rho_gail), 1e-8, 1 - 1e-8)
@@ -88,7 +88,7 @@ def test_shortcut_fails_because_the_opened_cell_was_never_visited():
     # initial 0, above every reachable g (all < 0): the re-optimised policy parks in the new cell.
     mdp, mdp_new = transfer_pairs()["shortcut"]
     r, pi_e, _, _, rho = _expert(mdp)
-    g, _, _ = airl.tabular_airl(mdp, pi_e, gamma=GAMMA)
+    g, _, _ = airl.train(mdp, pi_e, gamma=GAMMA)
     unseen = rho.sum((1, 2)) == 0
     stays = np.einsum("sas->s", mdp_new.P)  # sum_a P(s | s, a): n_actions for a wall (or the goal)
     opened = unseen & (stays < mdp_new.n_actions)  # never visited, and a free cell now
@@ -109,7 +109,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="pi"):
         airl.discounted_occupancy(mdp, pi[:3])
     with pytest.raises(ValueError, match="pi_expert"):
-        airl.tabular_airl(mdp, pi[:, :2])
+        airl.train(mdp, pi[:, :2])
     rho = airl.discounted_occupancy(mdp, pi)
     with pytest.raises(ValueError, match="rho_expert"):
         airl.fit_airl_discriminator(rho, rho[:, :, :3], pi)

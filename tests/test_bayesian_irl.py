@@ -85,7 +85,7 @@ def test_sampler_matches_the_exact_posterior_by_quadrature():
     mdp, phi, demos = one_feature_problem()
     mean, std = exact_posterior_moments(mdp, phi, demos)
     assert std < 0.5 and abs(mean + 1) < 3 * std  # the data moved the posterior away from the prior N(0, 1)
-    _, _, history = bayesian_irl.bayesian_irl(mdp, demos, features=phi, n_samples=8000, burn_in=500, seed=0)
+    _, _, history = bayesian_irl.train(mdp, demos, features=phi, n_samples=8000, burn_in=500, seed=0)
     samples = np.array(history["theta"])[:, 0]
     assert abs(samples.mean() - mean) < 0.1 * std
     assert abs(samples.std() - std) < 0.1 * std
@@ -120,8 +120,8 @@ def test_states_the_expert_never_visits_stay_uncertain():
     expert = bayesian_irl.boltzmann_policy(mdp, 10 * mdp.features @ mdp.theta_true)
     demos = irl_common.sample_demonstrations(mdp, expert, 50, seed=0)
     visited = irl_common.demo_occupancy(mdp, demos).sum(axis=(0, 2)) > 0
-    mean, pi, history = bayesian_irl.bayesian_irl(mdp, demos, features=np.eye(mdp.n_states), n_samples=2500,
-                                                  burn_in=500, seed=0)
+    mean, pi, history = bayesian_irl.train(mdp, demos, features=np.eye(mdp.n_states), n_samples=2500,
+                                           burn_in=500, seed=0)
     assert mean.shape == (mdp.n_states,) and pi.shape == (mdp.horizon, mdp.n_states, mdp.n_actions)
     std = history["reward_std"]
     assert 0 < (~visited).sum() and std[~visited].mean() > 1.5 * std[visited].mean()
@@ -131,15 +131,15 @@ def test_states_the_expert_never_visits_stay_uncertain():
 
 def test_same_seed_same_chain():
     mdp, phi, demos = one_feature_problem()
-    a = bayesian_irl.bayesian_irl(mdp, demos, features=phi, n_samples=200, burn_in=50, seed=3)[2]
-    b = bayesian_irl.bayesian_irl(mdp, demos, features=phi, n_samples=200, burn_in=50, seed=3)[2]
+    a = bayesian_irl.train(mdp, demos, features=phi, n_samples=200, burn_in=50, seed=3)[2]
+    b = bayesian_irl.train(mdp, demos, features=phi, n_samples=200, burn_in=50, seed=3)[2]
     assert np.array_equal(np.array(a["theta"]), np.array(b["theta"]))
 
 
 def test_uniform_prior_stays_in_its_box():
     mdp, phi, demos = one_feature_problem()
-    _, _, history = bayesian_irl.bayesian_irl(mdp, demos, features=phi, prior="uniform", prior_scale=0.5,
-                                              n_samples=500, burn_in=100, seed=0)
+    _, _, history = bayesian_irl.train(mdp, demos, features=phi, prior="uniform", prior_scale=0.5,
+                                       n_samples=500, burn_in=100, seed=0)
     assert np.all(np.abs(np.array(history["theta"])) <= 0.5)
     assert history["n_solves"] < 1 + 100 + 500  # proposals outside the box are rejected without a DP solve
 
@@ -149,37 +149,37 @@ def test_bad_input():
     states = np.stack([d.obs for d in demos])
     actions = np.stack([d.acts for d in demos])
     with pytest.raises(ValueError, match="temperature"):
-        bayesian_irl.bayesian_irl(mdp, demos, temperature=0.0)
+        bayesian_irl.train(mdp, demos, temperature=0.0)
     with pytest.raises(ValueError, match="temperature"):
         bayesian_irl.log_likelihood(mdp, [0.0, 0.0], demos, temperature=-1.0)
     with pytest.raises(ValueError, match="prior"):
-        bayesian_irl.bayesian_irl(mdp, demos, prior="laplace")
+        bayesian_irl.train(mdp, demos, prior="laplace")
     with pytest.raises(ValueError, match="coordinate_prob"):
-        bayesian_irl.bayesian_irl(mdp, demos, coordinate_prob=1.5)
+        bayesian_irl.train(mdp, demos, coordinate_prob=1.5)
     with pytest.raises(ValueError, match="prior_scale"):
-        bayesian_irl.bayesian_irl(mdp, demos, prior_scale=0)
+        bayesian_irl.train(mdp, demos, prior_scale=0)
     with pytest.raises(ValueError, match="features"):
-        bayesian_irl.bayesian_irl(mdp, demos, features=np.ones((mdp.n_states + 1, 2)))
+        bayesian_irl.train(mdp, demos, features=np.ones((mdp.n_states + 1, 2)))
     with pytest.raises(ValueError, match="theta"):
         bayesian_irl.log_likelihood(mdp, [np.nan, 0.0], demos)
     with pytest.raises(ValueError, match="states"):
-        bayesian_irl.bayesian_irl(mdp, (states - 1, actions))
+        bayesian_irl.train(mdp, (states - 1, actions))
     with pytest.raises(ValueError, match="actions"):
-        bayesian_irl.bayesian_irl(mdp, (states, actions * 10))
+        bayesian_irl.train(mdp, (states, actions * 10))
     with pytest.raises(ValueError, match="horizon"):
-        bayesian_irl.bayesian_irl(mdp, demos, horizon=0)
+        bayesian_irl.train(mdp, demos, horizon=0)
     with pytest.raises(ValueError, match="reward"):
         bayesian_irl.boltzmann_policy(mdp, np.full(mdp.n_states, np.inf))
     with pytest.raises(ValueError, match="theta_init"):
-        bayesian_irl.bayesian_irl(mdp, demos, prior="uniform", prior_scale=1.0, theta_init=[5.0, 0.0])
+        bayesian_irl.train(mdp, demos, prior="uniform", prior_scale=1.0, theta_init=[5.0, 0.0])
     with pytest.raises(ValueError, match="temperature"):
         bayesian_irl.boltzmann_policy(mdp, -mdp.cost, temperature=-0.1)
     with pytest.raises(ValueError, match="n_samples"):
-        bayesian_irl.bayesian_irl(mdp, demos, n_samples=0)
+        bayesian_irl.train(mdp, demos, n_samples=0)
     with pytest.raises(ValueError, match="burn_in"):
-        bayesian_irl.bayesian_irl(mdp, demos, burn_in=-1)
+        bayesian_irl.train(mdp, demos, burn_in=-1)
     with pytest.raises(ValueError, match="step_size"):
-        bayesian_irl.bayesian_irl(mdp, demos, step_size=0.0)
+        bayesian_irl.train(mdp, demos, step_size=0.0)
     with pytest.raises(ValueError, match="features"):
         bayesian_irl.log_likelihood(mdp, [0.0], demos, features=np.ones((mdp.n_states, mdp.n_actions + 1, 1)))
     with pytest.raises(ValueError, match="demonstrations"):
@@ -259,8 +259,8 @@ def test_diagnostics_reject_bad_draws():
 def test_chains_on_an_identified_posterior_agree_with_each_other_and_with_quadrature():
     mdp, phi, demos = one_feature_problem()
     mean, std = exact_posterior_moments(mdp, phi, demos)
-    _, _, history = bayesian_irl.bayesian_irl_chains(mdp, demos, features=phi, n_chains=4, n_samples=2000,
-                                                     burn_in=300, seed=0)
+    _, _, history = bayesian_irl.train_chains(mdp, demos, features=phi, n_chains=4, n_samples=2000,
+                                              burn_in=300, seed=0)
     chains = history["chains"]
     assert chains.shape == (4, 2000, 1) and history["rhat"].shape == history["ess_bulk"].shape == (1,)
     assert len(np.unique(history["starts"][:, 0])) == 4  # dispersed, different starts
@@ -268,8 +268,8 @@ def test_chains_on_an_identified_posterior_agree_with_each_other_and_with_quadra
     se = bayesian_irl.mcse_mean(chains)[0]
     assert abs(chains.mean() - mean) < 4 * se + 1e-3  # the pooled mean within its Monte Carlo error
     assert history["n_solves"] == 4 * (1 + 300 + 2000)
-    again = bayesian_irl.bayesian_irl_chains(mdp, demos, features=phi, n_chains=4, n_samples=50, burn_in=10,
-                                             seed=0)[2]
+    again = bayesian_irl.train_chains(mdp, demos, features=phi, n_chains=4, n_samples=50, burn_in=10,
+                                      seed=0)[2]
     assert np.array_equal(again["starts"], history["starts"])  # same seed, same chains
 
 
@@ -290,13 +290,13 @@ def test_constant_reward_direction_and_its_move():
 def test_bad_chain_input():
     mdp, phi, demos = one_feature_problem()
     with pytest.raises(ValueError, match="n_chains"):
-        bayesian_irl.bayesian_irl_chains(mdp, demos, features=phi, n_chains=1)
+        bayesian_irl.train_chains(mdp, demos, features=phi, n_chains=1)
     with pytest.raises(ValueError, match="theta_init"):
-        bayesian_irl.bayesian_irl_chains(mdp, demos, features=phi, theta_init=[0.0])
+        bayesian_irl.train_chains(mdp, demos, features=phi, theta_init=[0.0])
     with pytest.raises(ValueError, match="init_scale"):
-        bayesian_irl.bayesian_irl_chains(mdp, demos, features=phi, init_scale=0.0)
+        bayesian_irl.train_chains(mdp, demos, features=phi, init_scale=0.0)
     with pytest.raises(ValueError, match="shift_prob"):
-        bayesian_irl.bayesian_irl(mdp, demos, features=np.eye(mdp.n_states), coordinate_prob=0.6,
-                                  shift_prob=0.5)
+        bayesian_irl.train(mdp, demos, features=np.eye(mdp.n_states), coordinate_prob=0.6,
+                           shift_prob=0.5)
     # without a constant-reward direction there is no shift move, so any coordinate_prob is allowed
-    bayesian_irl.bayesian_irl(mdp, demos, features=phi, coordinate_prob=1.0, n_samples=5, burn_in=0)
+    bayesian_irl.train(mdp, demos, features=phi, coordinate_prob=1.0, n_samples=5, burn_in=0)

@@ -24,7 +24,7 @@ from browser import FLAGS, Trap, chromium
 from test_browser import _magenta
 
 from ilcourse.envs.reacher import ReacherEnv
-from ilcourse.viz.meshcat import replay
+from ilcourse.viz.replay import replay
 
 matplotlib.use("Agg")
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,11 +61,12 @@ def _fixture_notebook(folder: Path) -> Path:
         nbformat.v4.new_markdown_cell("## Maths and a figure\n\n"
                                       "The bound $J(\\pi) - J(\\pi^*) \\le T^2\\epsilon$."),
         figure_cell,
+        nbformat.v4.new_markdown_cell("*What to notice:* the curve bends **up**, as $t^2$ does."),
         nbformat.v4.new_markdown_cell("### Going further: a folded detail\n\nFOLDED-PROSE behind a click."),
         nbformat.v4.new_code_cell("folded_code = 1"),
         nbformat.v4.new_markdown_cell("## After the fold"),
     ]
-    for cell in nb.cells[4:6]:
+    for cell in nb.cells[5:7]:
         cell.metadata["tags"] = ["going-further"]
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "99_fixture.ipynb"
@@ -142,6 +143,11 @@ def test_maths_figure_and_landing_page(site):
     for src in images:
         file = (html / "notebooks" / src).resolve()
         assert file.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{src} is not a PNG"
+    # the figure's alt text is its "What to notice" caption, plain (book/build.py add_alt_text)
+    tags = [tag for tag in re.findall(r"<img[^>]+>", dom) if re.search(r'src="[^"]+\.png"', tag)]
+    alts = [re.search(r'alt="([^"]*)"', tag) for tag in tags]
+    caption = "Figure. What to notice: the curve bends up, as $t^2$ does."
+    assert [a and a.group(1) for a in alts] == [caption], tags
     # the going-further run: its heading in view, its prose in a closed dropdown, its code hidden
     assert "Going further: a folded detail" in dom
     # (the sidebar's table of contents has <details> blocks of its own: find the one with the prose)
@@ -165,3 +171,23 @@ def test_replay_canvas_is_not_blank(site):
     magenta = _magenta(pixels)
     assert magenta.sum() > 200, f"only {magenta.sum()} magenta pixels: the replay's arm is not drawn"
     assert requests == [], requests
+
+
+def test_every_figure_of_the_course_gets_alt_text():
+    """Every code cell that draws (a matplotlib call in its source) is followed by its "What to
+    notice" caption, which the site turns into the figure's alt text."""
+    sys.path.insert(0, str(ROOT / "book"))
+    import build
+
+    draws = re.compile(r"\bplt\.|\bplots\.\w+\(|\.subplots\(|savefig|\.imshow\(|\bfig\b")
+    checked = []
+    for path in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        build.add_alt_text(nb)
+        for i, cell in enumerate(nb.cells):
+            if cell.cell_type == "code" and draws.search(cell.source):
+                alt = cell.metadata.get("mystnb", {}).get("image", {}).get("alt", "")
+                assert len(alt) > len("Figure. What to notice: ") + 20, f"{path.name} cell {i}: no alt text"
+                checked.append((path.name, i))
+    assert len(checked) >= 40, f"only {len(checked)} drawing cells found: is the pattern still right?"
+

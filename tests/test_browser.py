@@ -13,7 +13,7 @@ import numpy as np
 from browser import FLAGS, Trap, chromium
 
 from ilcourse.envs.reacher import ReacherEnv
-from ilcourse.viz.meshcat import replay
+from ilcourse.viz.replay import replay
 
 MAGENTA = (1.0, 0.0, 1.0)
 # a fixed window, and a virtual-time budget so the screenshot waits for the WebGL frames

@@ -73,3 +73,24 @@ def test_bad_counts(kwargs):
     args = {"episodes_per_task": 1, **kwargs}
     with pytest.raises(ValueError):
         collect.collect([_reacher()], args.pop("episodes_per_task"), **args)
+
+
+TASK_R = Task("r", REACHER, {"horizon": 10}, region=TargetSector(-math.pi / 2, math.pi / 2))
+
+
+def test_independent_draws_one_dataset_per_training_seed():
+    draws = collect.independent_draws([TASK_R], 3, [0, 1])
+    assert [len(d) for d in draws] == [3, 3]
+    # training seed s is collect(..., seed=1000 (s + 1)): reproducible, and its own episodes
+    again = collect.collect([TASK_R], 3, seed=2000)
+    assert np.array_equal(draws[1].episode_seeds, again.episode_seeds)
+    assert np.array_equal(draws[1].transitions().acts, again.transitions().acts)
+    assert not set(draws[0].episode_seeds.tolist()) & set(draws[1].episode_seeds.tolist())
+
+
+def test_independent_draws_split_evenly_over_tasks_and_refuse_too_few():
+    other = Task("o", REACHER, {"horizon": 10})
+    (draw,) = collect.independent_draws([TASK_R, other], 4, [0])
+    assert draw.tasks.tolist() == ["r", "r", "o", "o"]
+    with pytest.raises(ValueError, match="n_episodes"):
+        collect.independent_draws([TASK_R, other], 1, [0])

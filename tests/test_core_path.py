@@ -26,10 +26,15 @@ OVER_BUDGET: dict[str, int] = {}
 NOT_YET_COLLAPSIBLE: set[str] = set()
 
 
-def _md(source, tags=()):
+def _md(source, tags=(), collapsed=None):
+    """A markdown cell; a tagged "Going further" heading is saved folded unless ``collapsed=False``."""
     cell = nbformat.v4.new_markdown_cell(source)
     if tags:
         cell.metadata["tags"] = list(tags)
+    if collapsed is None:
+        collapsed = bool(tags) and source.lstrip("# ").lower().startswith("going further")
+    if collapsed:
+        cell.metadata[core_path.COLLAPSED] = True
     return cell
 
 
@@ -72,6 +77,7 @@ def test_a_well_formed_run_collapses_under_its_heading():
     ((_md("### Going further: a", GF), _md("## Inner", GF), _md("## Next")), "not deeper"),
     ((_md("### Going further: a", GF), _code("y = 2")), "must be a heading"),
     ((_md("## Going further: a", GF), _md("### Smaller heading")), "must be a heading"),
+    ((_md("## Going further: a", GF, collapsed=False), _md("## Next")), "opens the run folded"),
 ])
 def test_a_run_that_would_not_collapse_is_reported(cells, problem):
     problems = core_path.going_further_problems(_nb(*cells))

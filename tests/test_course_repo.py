@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-spec = importlib.util.spec_from_file_location("course_repo", ROOT / "book" / "course_repo.py")
+spec = importlib.util.spec_from_file_location("course_repo", ROOT / "tools" / "course_repo.py")
 course_repo = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(course_repo)
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from line_env import Line, line_expert
 
-from ilcourse import evaluation, theory
+from ilcourse import evaluation, theory, utils
 from ilcourse.algos import dagger as dg
 from ilcourse.algos import hg_dagger as hg
 from ilcourse.data import Transitions, rollout
@@ -13,29 +13,22 @@ expert = line_expert
 FAST_BC = {"n_epochs": 20, "hidden": (16,), "lr": 1e-2, "val_fraction": 0.0}
 
 
-def test_beta_schedules_give_documented_values():
-    assert [dg.constant_beta(0.3)(n) for n in (1, 5)] == [0.3, 0.3]
-    assert [dg.linear_beta(4)(n) for n in range(1, 7)] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
-    assert [dg.exponential_beta(0.5)(n) for n in range(1, 5)] == [1.0, 0.5, 0.25, 0.125]
-    assert [dg.pure_beta()(n) for n in range(1, 4)] == [1.0, 0.0, 0.0]
-
-
 @pytest.mark.parametrize("bad, error", [(-0.1, ValueError), (1.5, ValueError), (float("nan"), ValueError),
                                         ("half", TypeError), (True, TypeError)])
 def test_beta_outside_unit_interval_is_an_error(bad, error):
     with pytest.raises(error, match=r"beta must be a number in \[0, 1\], got"):
-        dg.constant_beta(bad)
+        utils.constant_beta(bad)
     with pytest.raises(error, match=r"beta must be a number in \[0, 1\], got"):
         dg.MixturePolicy(expert, expert, bad)
     if not isinstance(bad, str):  # a string is a schedule's name (see the errors test)
         with pytest.raises(error, match=r"beta must be a number in \[0, 1\], got"):
-            dg.dagger(Line(), expert, n_rounds=1, beta=bad, eval_episodes=0)
+            dg.train(Line(), expert, n_rounds=1, beta=bad, eval_episodes=0)
 
 
 def test_schedule_returning_bad_beta_names_the_round():
     with pytest.raises(ValueError, match=r"beta_2 must be a number in \[0, 1\], got 2.0"):
-        dg.dagger(Line(), expert, n_rounds=2, episodes_per_round=1, beta=lambda n: float(n),
-                  bc_kwargs=FAST_BC, eval_episodes=0)
+        dg.train(Line(), expert, n_rounds=2, episodes_per_round=1, beta=lambda n: float(n),
+                 bc_kwargs=FAST_BC, eval_episodes=0)
 
 
 def test_with_beta_one_the_rollouts_are_the_experts():
@@ -73,8 +66,8 @@ def test_mixture_coin_is_per_step_with_frequency_beta():
 
 def test_aggregation_keeps_every_labelled_pair():
     demos = Transitions.from_trajectories(rollout(Line(), expert, 2, seed=99))
-    policy, h = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, beta="linear",
-                          initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2)
+    policy, h = dg.train(Line(), expert, n_rounds=3, episodes_per_round=2, beta="linear",
+                         initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2)
     data = h["data"]
     assert len(data) == len(demos) + sum(h["new_labels"]) == h["labels"][-1]
     np.testing.assert_array_equal(data.obs[: len(demos)], demos.obs)  # nothing discarded
@@ -108,19 +101,19 @@ def test_dagger_beats_bc_on_the_cliff_chain_exactly():
 
 def test_dagger_argument_errors():
     with pytest.raises(ValueError, match="n_rounds must be an int >= 1, got 0"):
-        dg.dagger(Line(), expert, n_rounds=0)
+        dg.train(Line(), expert, n_rounds=0)
     with pytest.raises(ValueError, match="episodes_per_round must be an int >= 1, got -1"):
-        dg.dagger(Line(), expert, episodes_per_round=-1)
+        dg.train(Line(), expert, episodes_per_round=-1)
     with pytest.raises(TypeError, match=r"n_rounds must be an int >= 1, got float \(2.0\)"):
-        dg.dagger(Line(), expert, n_rounds=2.0)
+        dg.train(Line(), expert, n_rounds=2.0)
     with pytest.raises(ValueError, match="beta must be one of"):
-        dg.dagger(Line(), expert, beta="cosine")
+        dg.train(Line(), expert, beta="cosine")
     with pytest.raises(ValueError, match="beta_1 must be 1 when initial_data is None"):
-        dg.dagger(Line(), expert, beta=0.5, n_rounds=1, eval_episodes=0)
+        dg.train(Line(), expert, beta=0.5, n_rounds=1, eval_episodes=0)
     with pytest.raises(ValueError, match="n_decay must be an int >= 1, got 0"):
-        dg.linear_beta(0)
+        utils.linear_beta(0)
     with pytest.raises(TypeError):  # keyword-only: no positional n_rounds
-        dg.dagger(Line(), expert, 3)
+        dg.train(Line(), expert, 3)
 
 
 def test_simulated_human_reacts_delay_steps_late_even_to_a_short_spike():
@@ -171,8 +164,8 @@ def test_hg_dagger_adds_only_intervention_segments_and_counts_the_gate():
     assert all_steps.any() and not all_steps.all()  # the human stepped in, then handed back
     assert human.expert_queries == len(all_steps)  # one judgement per step, driving or not
 
-    policy, h = hg.hg_dagger(Line(), human, demos, n_rounds=2, episodes_per_round=2,
-                             bc_kwargs=FAST_BC, eval_episodes=2)
+    policy, h = hg.train(Line(), human, demos, n_rounds=2, episodes_per_round=2,
+                         bc_kwargs=FAST_BC, eval_episodes=2)
     data = h["data"]
     assert len(data) == len(demos) + sum(h["new_labels"]) == h["labels"][-1]
     np.testing.assert_allclose(data.acts, expert(data.obs))  # only human (expert) labels added
@@ -186,42 +179,42 @@ def test_hg_dagger_adds_only_intervention_segments_and_counts_the_gate():
     np.testing.assert_array_equal(kept, data.obs[len(demos):])
     assert [int(sum(m.sum() for m in ms)) for ms in h["human_masks"]] == h["new_labels"]
     with pytest.raises(TypeError, match="human must be a SimulatedHuman, got function"):
-        hg.hg_dagger(Line(), expert, demos)
+        hg.train(Line(), expert, demos)
     with pytest.raises(TypeError, match="initial_data must be Transitions"):
-        hg.hg_dagger(Line(), human, None)
+        hg.train(Line(), human, None)
     with pytest.raises(ValueError, match="initial_data must be non-empty"):
-        hg.hg_dagger(Line(), human, demos[[]])
+        hg.train(Line(), human, demos[[]])
 
 
 def test_collect_max_steps_cuts_collection_but_not_evaluation():
     demos = Transitions.from_trajectories(rollout(Line(), expert, 1, seed=3))
-    policy, h = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, beta="exponential",
-                     initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2,
-                     collect_max_steps=4)
+    policy, h = dg.train(Line(), expert, n_rounds=3, episodes_per_round=2, beta="exponential",
+                    initial_data=demos, bc_kwargs=FAST_BC, eval_episodes=2,
+                    collect_max_steps=4)
     assert h["new_labels"] == [8, 8, 8]  # 2 episodes x 4 steps, not 2 x 10
     assert h["labels"][-1] == len(demos) + 24
     # the evaluation inside dagger is the full-horizon one (10 steps per episode)
     full = evaluation.evaluate(Line(), policy, range(10_000, 10_002), keep_trajectories=True)
     assert [len(t.acts) for t in full.trajectories] == [10, 10]
     assert h["return"][-1] == pytest.approx(full.mean_return, abs=1e-9)  # same episodes, same policy
-    _, h_full = dg.dagger(Line(), expert, n_rounds=1, episodes_per_round=2, bc_kwargs=FAST_BC,
-                          eval_episodes=0)
+    _, h_full = dg.train(Line(), expert, n_rounds=1, episodes_per_round=2, bc_kwargs=FAST_BC,
+                         eval_episodes=0)
     assert h_full["new_labels"] == [20]  # default None: the env's own horizon, as before
     for bad, error in ((0, ValueError), (-3, ValueError), (2.5, TypeError), (True, TypeError)):
         with pytest.raises(error, match="collect_max_steps must be an int >= 1"):
-            dg.dagger(Line(), expert, n_rounds=1, collect_max_steps=bad)
+            dg.train(Line(), expert, n_rounds=1, collect_max_steps=bad)
 
 
 def test_warm_start_continues_one_network_with_the_demonstrations_normaliser():
     demos = Transitions.from_trajectories(rollout(Line(), expert, 3, seed=11))
     budget = {**FAST_BC, "n_steps": 5}
-    policy, h = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, initial_data=demos,
-                          bc_kwargs=budget, warm_start=True, eval_episodes=2)
+    policy, h = dg.train(Line(), expert, n_rounds=3, episodes_per_round=2, initial_data=demos,
+                         bc_kwargs=budget, warm_start=True, eval_episodes=2)
     first, _ = dg.bc.train(demos, seed=0, **budget)  # pi_1, fitted on the demonstrations alone
     np.testing.assert_allclose(policy.obs_mean.numpy(), first.obs_mean.numpy())  # never refitted
     assert h["seconds"] == sorted(h["seconds"]) and h["seconds"][0] > 0
-    cold, _ = dg.dagger(Line(), expert, n_rounds=3, episodes_per_round=2, initial_data=demos,
-                        bc_kwargs=budget, warm_start=False, eval_episodes=0)
+    cold, _ = dg.train(Line(), expert, n_rounds=3, episodes_per_round=2, initial_data=demos,
+                       bc_kwargs=budget, warm_start=False, eval_episodes=0)
     assert not np.allclose(cold.obs_mean.numpy(), first.obs_mean.numpy())  # cold: fitted on all D
 
 
@@ -229,7 +222,7 @@ def test_mixture_gap_bound_is_exact_and_below_the_union_bound():
     assert dg.mixture_gap_bound(0.3, 0, 3) == 0.0
     assert np.isclose(dg.mixture_gap_bound(0.3, 1, 3), 0.6)
     assert np.isclose(dg.mixture_gap_bound(1.0, 7, 2), 2.0)
-    b = dg.exponential_beta(0.5)
+    b = utils.exponential_beta(0.5)
     assert dg.mixture_gap_bound(b, 100, 8) < np.mean([2 * min(1, 100 * b(n)) for n in range(1, 9)])
     for bad in [(0.5, -1, 3), (0.5, 3, 0), (1.5, 3, 3)]:
         with pytest.raises(ValueError):

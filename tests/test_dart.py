@@ -33,7 +33,7 @@ def test_dart_rounds_labels_and_noise():
         policy, _ = ensemble.train(data, n_members=1, n_steps=50, seed=seed)
         return policy.member(0)
 
-    _, history = dart.dart(TASK, n_rounds=2, episodes_per_round=5, fit=fit, seed=0)
+    _, history = dart.train(TASK, n_rounds=2, episodes_per_round=5, fit=fit, seed=0)
     assert history["round"] == [1, 2]
     assert history["n_labels"] == [5 * 20, 10 * 20]  # every step of every episode is one label
     assert history["noise_trace"][0] == 0.0 and history["noise_trace"][1] > 0  # estimated from the learner
@@ -42,7 +42,7 @@ def test_dart_rounds_labels_and_noise():
 
 def test_dart_refuses_a_non_psd_initial_noise():
     with pytest.raises(ValueError, match="noise_cov"):
-        dart.dart(TASK, initial_noise=-np.eye(2))
+        dart.train(TASK, initial_noise=-np.eye(2))
 
 
 def test_ensemble_members_are_independent_fits():
@@ -112,8 +112,8 @@ def test_dart_noise_is_the_learner_error_on_held_out_noisy_demonstration_states(
     def zero_learner(data, seed):
         return lambda obs: np.zeros((len(np.atleast_2d(obs)), 2))   # its error is -pi_expert(s)
 
-    _, history = dart.dart(TASK, n_rounds=3, episodes_per_round=5, initial_noise=0.01, fit=zero_learner,
-                           seed=0)
+    _, history = dart.train(TASK, n_rounds=3, episodes_per_round=5, initial_noise=0.01, fit=zero_learner,
+                            seed=0)
     for k in (1, 2):   # round k's demonstrations (noise Sigma_k) give Sigma_{k+1}
         demos = collect.collect([TASK], 5, seed=10_000 * k, noise_cov=history["noise_cov"][k - 1])
         held = Transitions.from_trajectories(demos.trajectories[:1]).acts

@@ -164,8 +164,8 @@ def assert_same(a: list[Trajectory], b: list[Trajectory]):
 
 
 def _infos_equal(a, b):
-    return json.dumps(data._jsonable(a, "a"), sort_keys=True) == json.dumps(
-        data._jsonable(b, "b"), sort_keys=True
+    return json.dumps(data.to_jsonable(a, "a"), sort_keys=True) == json.dumps(
+        data.to_jsonable(b, "b"), sort_keys=True
     )
 
 

@@ -251,14 +251,24 @@ def test_install_mode_refuses_an_interpreter_too_old_for_the_lock(tmp_path):
     assert not (tmp_path / "env").exists(), "no half-built environment is left"
 
 
+def test_every_pin_of_the_student_lock_accepts_the_systems_python3():
+    """Debian 12's python3 is 3.11.2: no pin may require more (the hub builds from it)."""
+    import hub as hub_py  # hub/hub.py
+
+    debian = Path("/usr/bin/python3")
+    if not debian.exists():
+        pytest.skip("no /usr/bin/python3 here")
+    assert hub_py.lock_python_problems(str(debian)) == []
+
+
 @pytest.mark.integration
 def test_install_mode_builds_the_students_environment(tmp_path):
     """`make hub`'s default environment: a venv with the student lock, requirements/hub.txt and
     the course package, from the package index only.
 
-    Built from this checkout's interpreter (its Python satisfies the lock), not Debian's
-    /usr/bin/python3, the default: on Debian 12 that is 3.11.2, and the lock pins soupsieve 4.1.5,
-    which requires 3.11.5 (the test above shows the refusal; hub/README.md says what to do)."""
+    Built from Debian's /usr/bin/python3, the default, where there is one: on Debian 12 that is
+    3.11.2, which every pin of the lock must accept (requirements/constraints.txt keeps soupsieve
+    below 3, whose releases need 3.11.5); elsewhere from this checkout's interpreter."""
     import hub as hub_py  # hub/hub.py
 
     package = tmp_path / "tree"  # what the student tree holds of the package
@@ -268,8 +278,9 @@ def test_install_mode_builds_the_students_environment(tmp_path):
             shutil.copy(ROOT / name, package / name)
     shutil.copytree(ROOT / "ilcourse", package / "ilcourse",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    env = hub_py.build_env(tmp_path / "env", "install", package=package,
-                           base_python=sys._base_executable)
+    debian = Path("/usr/bin/python3")
+    base = str(debian) if debian.exists() else sys._base_executable
+    env = hub_py.build_env(tmp_path / "env", "install", package=package, base_python=base)
     python = env / "bin" / "python"
     probe = subprocess.run(
         [str(python), "-c", "import ilcourse, jupyterhub, nbgitpuller, otter, torch, "

@@ -51,7 +51,7 @@ def test_discriminator_trained_on_exact_occupancies_reaches_d_star(occupancies):
 
 def test_tabular_gail_drives_js_to_zero_and_matches_the_occupancy(occupancies):
     mdp, rho_expert, _ = occupancies
-    pi, history = tabular_gail.tabular_gail(mdp, rho_expert, n_iterations=300)
+    pi, history = tabular_gail.train(mdp, rho_expert, n_iterations=300)
     js = np.array(history["js"])
     assert js[0] > 0.3 and js[-1] < 2e-3
     assert np.all(np.diff(js[10:]) < 1e-9)  # monotone after the first Adam steps
@@ -196,6 +196,6 @@ def test_final_success_is_the_state_after_the_last_action():
     d_last = theory.state_distributions(mdp, pi)[-1]
     s_T = sum(d_last[s] * pi[s, a] * mdp.P[s, a] for s in range(mdp.n_states) for a in range(mdp.n_actions))
     assert abs(tabular_gail.final_success(mdp, pi) - float(s_T @ mdp.success)) < 1e-12
-    _, history = tabular_gail.tabular_gail(mdp, tabular_gail.occupancy(mdp, pi), n_iterations=2)
+    _, history = tabular_gail.train(mdp, tabular_gail.occupancy(mdp, pi), n_iterations=2)
     pi0 = np.full((mdp.n_states, mdp.n_actions), 1.0 / mdp.n_actions)  # the first iterate is ~uniform
     assert abs(history["success"][0] - tabular_gail.final_success(mdp, pi0)) < 0.05

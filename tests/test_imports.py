@@ -7,6 +7,7 @@ touches the working tree.
 """
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -46,7 +47,7 @@ def test_layers_contract_kept_and_broken_by_a_back_arrow(package_copy):
     exe = _lint_imports()
     clean = _run(exe, package_copy)
     assert clean.returncode == 0, clean.stdout + clean.stderr
-    assert "2 kept, 0 broken" in clean.stdout
+    assert re.search(r"Contracts: [1-9]\d* kept, 0 broken", clean.stdout), clean.stdout  # every contract
 
     # A back-arrow: the bottom layer (utils) imports an algorithm (top of the stack).
     utils = package_copy / "ilcourse" / "utils.py"

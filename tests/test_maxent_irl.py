@@ -8,7 +8,7 @@ from ilcourse import theory
 from ilcourse.algos import irl_common, maxent_irl
 from ilcourse.data import Trajectory
 from ilcourse.envs import gridworlds
-from ilcourse.envs.dp import soft_optimal_policy
+from ilcourse.envs.dp import optimal_policy, soft_optimal_policy
 from ilcourse.envs.tabular import gridworld
 from ilcourse.evaluation import bootstrap_ci
 
@@ -38,7 +38,7 @@ def test_backward_pass_is_the_soft_optimal_policy_and_forward_pass_the_state_dis
         assert np.allclose(rho.sum(axis=(1, 2)), 1.0, atol=1e-12)  # a distribution at every step
         assert np.max(np.abs(rho.sum(axis=2) - theory.state_distributions(mdp, pi_dp))) < 1e-12
         assert np.max(np.abs(rho - theory.policy_occupancy(mdp, pi_dp))) < 1e-12  # the theory's occupancy
-        assert np.allclose(maxent_irl.feature_expectations(rho, irl_common.check_features(mdp)),
+        assert np.allclose(theory.occupancy_features(rho, irl_common.check_features(mdp)),
                            theory.feature_expectations(mdp, pi_dp), atol=1e-12)
 
 
@@ -100,7 +100,7 @@ def test_recovers_the_soft_optimal_expert_exactly():
     mdp = gridworld()
     theta_true = 3 * mdp.theta_true  # the expert's rationality sets the reward's scale
     pi_E, _ = soft_optimal_policy(mdp, mdp.features @ theta_true)
-    reward, pi, history = maxent_irl.maxent_irl(mdp, expert_policy=pi_E)
+    reward, pi, history = maxent_irl.train(mdp, expert_policy=pi_E)
     assert history["converged"]
     mu_learned = theory.feature_expectations(mdp, pi)
     assert np.max(np.abs(mu_learned - theory.feature_expectations(mdp, pi_E))) <= 1e-3
@@ -116,7 +116,7 @@ def test_one_hot_reward_is_identified_up_to_a_constant_on_reachable_states():
     mdp = gridworld()
     r_true = 3 * mdp.features @ mdp.theta_true
     pi_E, _ = soft_optimal_policy(mdp, r_true)
-    reward, _, history = maxent_irl.maxent_irl(mdp, expert_policy=pi_E, features=np.eye(mdp.n_states))
+    reward, _, history = maxent_irl.train(mdp, expert_policy=pi_E, features=np.eye(mdp.n_states))
     assert history["converged"]
     reach = theory.state_distributions(mdp, pi_E).sum(axis=0) > 0
     diff = reward - r_true
@@ -139,7 +139,7 @@ def test_sample_size_shrinks_the_mismatch_to_the_true_expert():
     for n in errors:
         for seed in range(5):
             demos = irl_common.sample_demonstrations(mdp, pi_E, n, seed=seed)
-            _, pi, history = maxent_irl.maxent_irl(mdp, demos, n_iters=400)
+            _, pi, history = maxent_irl.train(mdp, demos, n_iters=400)
             mu = theory.feature_expectations(mdp, pi)
             error, data_error = np.max(np.abs(mu - mu_E)), np.max(np.abs(history["mu_expert"] - mu_E))
             if n == 2000:  # matches its data (with 20 demonstrations the data can sit on the boundary:
@@ -178,13 +178,13 @@ def test_two_routes_bc_copies_the_frequencies_irl_makes_both_optimal_and_transfe
     right, down = 1, 2
     # two equally optimal routes (two DP sums of the same costs: equal up to rounding)
     assert Q_true[0, 0, right] == pytest.approx(Q_true[0, 0, down], abs=1e-9)
-    pi_star, _ = theory.optimal_policy(mdp)
+    pi_star, _ = optimal_policy(mdp)
     expert = pi_star[0].copy()
     expert[0] = [0.0, 0.8, 0.2, 0.0]  # a preference among optimal routes: not part of the task
-    rho_E = irl_common.policy_occupancy(mdp, expert)
+    rho_E = theory.policy_occupancy(mdp, expert)
     bc = irl_common.tabular_bc(rho_E)
     assert np.allclose(bc[0], [0.0, 0.8, 0.2, 0.0])
-    reward, pi, _ = maxent_irl.maxent_irl(mdp, expert_policy=expert, n_iters=500)
+    reward, pi, _ = maxent_irl.train(mdp, expert_policy=expert, n_iters=500)
     Q = irl_common.optimal_q_time(mdp, reward)
     # A tie is automatic for ANY reward of these features (the routes have the same feature counts);
     # what IRL adds is that both first moves are OPTIMAL (e.g. a reward for staying away from the
@@ -200,10 +200,10 @@ def test_two_routes_bc_copies_the_frequencies_irl_makes_both_optimal_and_transfe
 @pytest.mark.parametrize("name", ["new wall", "shortcut", "new hazard"])
 def test_reward_transfer_irl_reoptimised_is_optimal_bc_is_not(name):
     train, new = gridworlds.transfer_pairs()[name]
-    pi_star, _ = theory.optimal_policy(train)
-    _, _, history = maxent_irl.maxent_irl(train, expert_policy=pi_star, n_iters=500)
+    pi_star, _ = optimal_policy(train)
+    _, _, history = maxent_irl.train(train, expert_policy=pi_star, n_iters=500)
     out = maxent_irl.reward_transfer(new, new.features @ history["theta"][-1],
-                                     irl_common.tabular_bc(irl_common.policy_occupancy(train, pi_star)))
+                                     irl_common.tabular_bc(theory.policy_occupancy(train, pi_star)))
     assert out["regret_irl"] < 0.01 and out["regret_bc"] > 0.3
     assert out["return_optimal"] >= max(out["return_irl"], out["return_bc"]) - 1e-12
 
@@ -211,7 +211,7 @@ def test_reward_transfer_irl_reoptimised_is_optimal_bc_is_not(name):
 def test_inner_loop_counts():
     mdp = gridworld()
     pi_E, _ = soft_optimal_policy(mdp, mdp.features @ mdp.theta_true)
-    _, _, history = maxent_irl.maxent_irl(mdp, expert_policy=pi_E, n_iters=7, tol=1e-12)
+    _, _, history = maxent_irl.train(mdp, expert_policy=pi_E, n_iters=7, tol=1e-12)
     assert history["n_backward"] == list(range(1, 8)) and history["n_forward"] == list(range(1, 8))
     nnz = np.count_nonzero(mdp.P)
     assert history["work"] == [2 * mdp.horizon * nnz * n for n in range(1, 8)]
@@ -225,29 +225,29 @@ def test_bad_input():
     states = np.stack([d.obs for d in demos])
     actions = np.stack([d.acts for d in demos])
     with pytest.raises(ValueError, match="features"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, features=np.ones((3, 2)))
+        maxent_irl.train(mdp, expert_policy=pi_E, features=np.ones((3, 2)))
     with pytest.raises(ValueError, match="features"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, features=np.full((mdp.n_states, 2), np.nan))
+        maxent_irl.train(mdp, expert_policy=pi_E, features=np.full((mdp.n_states, 2), np.nan))
     with pytest.raises(ValueError, match="theta_init"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, theta_init=[np.inf, 0.0])
+        maxent_irl.train(mdp, expert_policy=pi_E, theta_init=[np.inf, 0.0])
     with pytest.raises(ValueError, match="states"):
-        maxent_irl.maxent_irl(mdp, (states + 100, actions))
+        maxent_irl.train(mdp, (states + 100, actions))
     with pytest.raises(ValueError, match="actions"):
-        maxent_irl.maxent_irl(mdp, (states, actions + 4))
+        maxent_irl.train(mdp, (states, actions + 4))
     with pytest.raises(ValueError, match="demonstrations"):
-        maxent_irl.maxent_irl(mdp, (states, actions[:, :-1]))  # T - 1 actions
+        maxent_irl.train(mdp, (states, actions[:, :-1]))  # T - 1 actions
     with pytest.raises(ValueError, match="horizon"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, horizon=0)
+        maxent_irl.train(mdp, expert_policy=pi_E, horizon=0)
     with pytest.raises(ValueError, match="lr"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, lr=0.0)
+        maxent_irl.train(mdp, expert_policy=pi_E, lr=0.0)
     with pytest.raises(ValueError, match="exactly one"):
-        maxent_irl.maxent_irl(mdp, demos, expert_policy=pi_E)
+        maxent_irl.train(mdp, demos, expert_policy=pi_E)
     with pytest.raises(ValueError, match="exactly one"):
-        maxent_irl.maxent_irl(mdp)
+        maxent_irl.train(mdp)
     with pytest.raises(ValueError, match="reward"):
         maxent_irl.reward_transfer(mdp, np.full(mdp.n_states, np.nan), pi_E)
     with pytest.raises(TypeError):
-        maxent_irl.maxent_irl("gridworld", expert_policy=pi_E)
+        maxent_irl.train("gridworld", expert_policy=pi_E)
     # the remaining wrong inputs: each a ValueError naming the argument
     P = maxent_irl.transition_matrix(mdp)
     for bad_reward in [np.full(mdp.n_states, np.nan), np.full(mdp.n_states, np.inf), np.zeros(3)]:
@@ -262,16 +262,16 @@ def test_bad_input():
     with pytest.raises(ValueError, match="horizon"):
         maxent_irl.log_likelihood(mdp, [0.0, 0.0], expert_policy=pi_E, horizon=-1)
     with pytest.raises(ValueError, match="states"):
-        maxent_irl.maxent_irl(mdp, (states + 0.5, actions))  # not integers
+        maxent_irl.train(mdp, (states + 0.5, actions))  # not integers
     short = Trajectory(obs=demos[0].obs[:-1], acts=demos[0].acts[:-1], rews=demos[0].rews[:-1])
     with pytest.raises(ValueError, match="demonstrations"):
-        maxent_irl.maxent_irl(mdp, [demos[0], short])
+        maxent_irl.train(mdp, [demos[0], short])
     with pytest.raises(ValueError, match="demonstrations"):
-        maxent_irl.maxent_irl(mdp, [])
+        maxent_irl.train(mdp, [])
     with pytest.raises(ValueError, match="n_iters"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, n_iters=0)
+        maxent_irl.train(mdp, expert_policy=pi_E, n_iters=0)
     with pytest.raises(ValueError, match="l2"):
-        maxent_irl.maxent_irl(mdp, expert_policy=pi_E, l2=-1.0)
+        maxent_irl.train(mdp, expert_policy=pi_E, l2=-1.0)
     with pytest.raises(ValueError, match="form"):
         maxent_irl.log_likelihood(mdp, [0.0, 0.0], expert_policy=pi_E, form="primal")
     with pytest.raises(ValueError, match="bc_policy"):
@@ -283,7 +283,7 @@ def test_bad_input():
     with pytest.raises(ValueError, match="n_demos"):
         irl_common.sample_demonstrations(mdp, pi_E, 0)
     with pytest.raises(ValueError, match="rho_expert"):
-        irl_common.tabular_bc(-irl_common.policy_occupancy(mdp, pi_E))
+        irl_common.tabular_bc(-theory.policy_occupancy(mdp, pi_E))
 
 
 def test_gridworld_variants():
@@ -318,7 +318,7 @@ def test_sampled_demonstrations_follow_the_policy():
     pi_E, _ = soft_optimal_policy(mdp, 3 * mdp.features @ mdp.theta_true)
     demos = irl_common.sample_demonstrations(mdp, pi_E, 4000, seed=0)
     assert len(demos) == 4000 and len(demos[0]) == mdp.horizon
-    empirical, exact = irl_common.demo_occupancy(mdp, demos), irl_common.policy_occupancy(mdp, pi_E)
+    empirical, exact = irl_common.demo_occupancy(mdp, demos), theory.policy_occupancy(mdp, pi_E)
     assert np.max(np.abs(empirical - exact)) < 0.03  # ~ 4 standard errors of a frequency at N = 4000
     again = irl_common.sample_demonstrations(mdp, pi_E, 4000, seed=0)  # same seed, same demonstrations
     assert all(np.array_equal(a.obs, b.obs) and np.array_equal(a.acts, b.acts) for a, b in zip(again, demos))

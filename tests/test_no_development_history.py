@@ -31,7 +31,7 @@ def _python_text(path: Path):
 
 
 SOURCES = sorted((ROOT / "notebooks").glob("*.ipynb")) + sorted(
-    p for folder in ("ilcourse", "benchmarks", "tests", "grading", "book")
+    p for folder in ("ilcourse", "benchmarks", "tests", "grading", "book", "tools")
     for p in (ROOT / folder).rglob("*.py") if p.name != Path(__file__).name
 )
 

@@ -444,3 +444,15 @@ def test_the_default_cycle_is_colour_blind_safe_with_a_line_style_each():
     cycle = mpl.rcParams["axes.prop_cycle"].by_key()
     assert [c.upper() for c in cycle["color"]] == [c.upper() for c in plots.OKABE_ITO]
     assert len(set(map(str, cycle["linestyle"]))) == len(cycle["color"])  # each colour its own style
+
+
+def test_replay_page_draws_the_moving_shapes_top_down_in_at_most_max_frames():
+    from ilcourse.envs.shapes import Shape, pose
+
+    still = Shape("scene/floor", "box", (1.0, 1.0, 0.01), (0.9, 0.9, 0.9, 1.0), pose((0, 0, -0.01))[None],
+                  shared=True)
+    moving = Shape("learner/dot", "sphere", (0.1,), (1.0, 0.0, 0.0, 1.0),
+                   np.array([pose((x, 0.0, 0.1)) for x in np.linspace(-0.5, 0.5, 30)]))
+    page = plots.replay_page([still, moving], n_frames=30, fps=10.0, max_frames=10)
+    assert page.startswith("<!DOCTYPE html>") and page.count("data:image/png") == 10  # every 3rd frame
+    assert "https://" not in page and "fa fa-" not in page  # no CDN icon font: it plays offline

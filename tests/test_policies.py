@@ -6,11 +6,11 @@ import pytest
 import torch
 
 from ilcourse import seed_everything
+from ilcourse.envs.tabular import TabularPolicy
 from ilcourse.policies import (
     CategoricalPolicy,
     DeterministicPolicy,
     GaussianPolicy,
-    TabularPolicy,
     gaussian_nll_fixed_sigma,
 )
 

@@ -66,8 +66,8 @@ def run_dagger(seed):
 
     from ilcourse.algos import dagger as dg
 
-    return dg.dagger(Line(), line_expert, n_rounds=2, episodes_per_round=2,
-                     bc_kwargs=FAST_BC, eval_episodes=2, seed=seed)
+    return dg.train(Line(), line_expert, n_rounds=2, episodes_per_round=2,
+                    bc_kwargs=FAST_BC, eval_episodes=2, seed=seed)
 
 
 def run_hg_dagger(seed):
@@ -78,8 +78,8 @@ def run_hg_dagger(seed):
 
     demos = Transitions.from_trajectories(rollout(Line(), line_expert, 2, seed=0))
     human = hg.SimulatedHuman(line_expert, threshold=0.3, noise=0.1, seed=seed)
-    return hg.hg_dagger(Line(), human, demos, n_rounds=2, episodes_per_round=2, bc_kwargs=FAST_BC,
-                        eval_episodes=2, seed=seed)
+    return hg.train(Line(), human, demos, n_rounds=2, episodes_per_round=2, bc_kwargs=FAST_BC,
+                    eval_episodes=2, seed=seed)
 
 
 def _gridworld_demos():
@@ -98,15 +98,15 @@ def run_maxent_irl(seed):
     mdp, demos = _gridworld_demos()
     # deterministic given the data: the seed picks the initial reward
     theta = np.random.default_rng(seed).normal(size=mdp.n_states)
-    return maxent_irl.maxent_irl(mdp, demos, features=np.eye(mdp.n_states), n_iters=20,
-                                 theta_init=theta)
+    return maxent_irl.train(mdp, demos, features=np.eye(mdp.n_states), n_iters=20,
+                            theta_init=theta)
 
 
 def run_bayesian_irl(seed):
     from ilcourse.algos import bayesian_irl
 
     mdp, demos = _gridworld_demos()
-    return bayesian_irl.bayesian_irl(mdp, demos, n_samples=60, burn_in=20, seed=seed)
+    return bayesian_irl.train(mdp, demos, n_samples=60, burn_in=20, seed=seed)
 
 
 def run_airl(seed):
@@ -115,7 +115,7 @@ def run_airl(seed):
 
     mdp, _ = transfer_pairs()["new wall"]
     pi_expert = airl.soft_value_iteration(mdp, -10 * mdp.cost[:, 0], gamma=0.9)[0]
-    return airl.tabular_airl(mdp, pi_expert, n_iterations=3, disc_steps=5, seed=seed)
+    return airl.train(mdp, pi_expert, n_iterations=3, disc_steps=5, seed=seed)
 
 
 def run_ppo(seed):
@@ -142,7 +142,7 @@ def run_dart(seed):
     from ilcourse.algos import dart
     from ilcourse.collect import Task
 
-    return dart.dart(Task("reach"), n_rounds=2, episodes_per_round=3, seed=seed)
+    return dart.train(Task("reach"), n_rounds=2, episodes_per_round=3, seed=seed)
 
 
 def run_ensemble(seed):
@@ -159,16 +159,16 @@ def run_sequence(seed):
     from ilcourse.algos import sequence as sq
     from ilcourse.envs.language import RunningSum
 
-    return sq.behaviour_cloning(RunningSum(length=8, modulus=3), n_conversations=20, n_steps=20,
-                                hidden=8, seed=seed)
+    return sq.train_bc(RunningSum(length=8, modulus=3), n_conversations=20, n_steps=20,
+                       hidden=8, seed=seed)
 
 
 def run_sequence_dagger(seed):
     from ilcourse.algos import sequence as sq
     from ilcourse.envs.language import RunningSum
 
-    return sq.dagger(RunningSum(length=8, modulus=3), n_expert=10, n_rounds=2, per_round=10,
-                     steps_per_round=10, hidden=8, seed=seed)
+    return sq.train_dagger(RunningSum(length=8, modulus=3), n_expert=10, n_rounds=2, per_round=10,
+                           steps_per_round=10, hidden=8, seed=seed)
 
 
 def run_reward_model(seed):

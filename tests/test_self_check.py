@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 # The authors of these notebooks are writing their self-checks; remove a name once its notebook has one.
-EXEMPT = {"02b_multimodal_bc", "04d_you_are_the_expert"}
+EXEMPT: set[str] = set()
 
 QUESTION = re.compile(r"^(\d+)\.\s+(.*?)(?=^<details>)", re.MULTILINE | re.DOTALL)
 ANSWER = re.compile(r"<details>\s*<summary>\s*Answer\s*</summary>(.*?)</details>", re.DOTALL)

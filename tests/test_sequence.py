@@ -78,9 +78,9 @@ def test_exposure_bias_and_dagger_fix():
     stays wrong after a mistake; DAgger (same labels, same steps) recovers."""
     task = RunningSum(length=12)
     prompts = task.sample_prompts(200, seed=999)
-    bc_model, _ = sq.behaviour_cloning(task, n_conversations=300, n_steps=450, seed=0)
-    dagger_model, hist = sq.dagger(task, n_expert=100, n_rounds=2, per_round=100, steps_per_round=150,
-                                   typo_rate=0.02, seed=0)
+    bc_model, _ = sq.train_bc(task, n_conversations=300, n_steps=450, seed=0)
+    dagger_model, hist = sq.train_dagger(task, n_expert=100, n_rounds=2, per_round=100, steps_per_round=150,
+                                         typo_rate=0.02, seed=0)
     assert hist["n_labels"][-1] == 300 * 12
     tf = sq.teacher_forced_error(bc_model, task, prompts, typo_rate=0.02).mean()
     fr_bc = sq.free_running_errors(bc_model, task, prompts, typo_rate=0.02, seed=1)
@@ -98,7 +98,7 @@ def test_own_mistakes_compound_without_typos():
     rate and it stays wrong after them (the shortcut), so its free-running count is many times T eps."""
     task = RunningSum()
     prompts = task.sample_prompts(1000, seed=30_000)
-    model, _ = sq.behaviour_cloning(task, n_conversations=50, n_steps=40, seed=0)
+    model, _ = sq.train_bc(task, n_conversations=50, n_steps=40, seed=0)
     eps = sq.teacher_forced_error(model, task, prompts)
     wrong = sq.free_running_errors(model, task, prompts, seed=0)
     assert 1e-3 < eps.mean() < 1e-2                                     # it errs, rarely, by itself
@@ -158,11 +158,11 @@ def test_inject_typos_and_the_noisy_sft_control(task):
     replies = sq.generate(model, task, prompts[:50], typo_rate=1.0, typo_shift=2, seed=0)
     assert np.array_equal(replies, (task.expert_replies(prompts[:50]) + 2) % task.modulus)
     # the control trains on off-track prefixes labelled with the true totals
-    clean, _ = sq.behaviour_cloning(task, n_conversations=20, n_steps=2, seed=0)
-    same, _ = sq.behaviour_cloning(task, n_conversations=20, n_steps=2, typo_rate=0.0, seed=0)
+    clean, _ = sq.train_bc(task, n_conversations=20, n_steps=2, seed=0)
+    same, _ = sq.train_bc(task, n_conversations=20, n_steps=2, typo_rate=0.0, seed=0)
     for p, q in zip(clean.parameters(), same.parameters()):
         assert torch.equal(p, q)  # typo_rate 0 is plain SFT, bit for bit (same data, same seed)
     with pytest.raises(ValueError, match="typo_shift"):
         sq.inject_typos(task, prompts, expert, 0.1, typo_shift=task.modulus)
     with pytest.raises(ValueError, match="typo_rate"):
-        sq.behaviour_cloning(task, n_conversations=5, n_steps=1, typo_rate=1.5)
+        sq.train_bc(task, n_conversations=5, n_steps=1, typo_rate=1.5)

@@ -5,7 +5,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from ilcourse import theory as th
-from ilcourse.envs.dp import optimal_expert
+from ilcourse.envs.dp import optimal_expert, optimal_policy, optimal_q
 from ilcourse.envs.tabular import (
     ACTIONS,
     CLIMB,
@@ -137,7 +137,7 @@ def test_cliff_chain_model():
     np.testing.assert_array_equal(mdp.cost, [[0, 0, 0], [1, 1, 1]])
     expert = optimal_expert(mdp)
     assert expert(0) == FORWARD and th.expected_cost(mdp, expert) == 0.0
-    pi_star, _ = th.optimal_policy(mdp)
+    pi_star, _ = optimal_policy(mdp)
     assert np.all(pi_star == pi_star[0])  # stationary: the expert is exactly optimal
 
 
@@ -151,7 +151,7 @@ def test_recoverable_cliff_chain_model():
     expert = optimal_expert(mdp)
     np.testing.assert_array_equal(expert.actions, [FORWARD, CLIMB, CLIMB, CLIMB])
     # From the bottom the expert climbs out in `depth` steps, paying 1 per ditch step.
-    assert th.optimal_q(mdp)[1][0, 3] == 3.0
+    assert optimal_q(mdp)[1][0, 3] == 3.0
     with pytest.raises(ValueError, match="depth must be < horizon .* depth=20 and horizon=20"):
         cliff_chain(horizon=20, recoverable=True, depth=20)
 
@@ -201,7 +201,7 @@ def test_gridworld_expert_goes_round_the_hazard_and_reroutes_when_walls_change()
     # Walls are never visited, and the stationary expert is optimal to 1e-6.
     assert np.all(d[:, [10, 11, 13]] == 0)
     assert th.expected_cost(mdp, optimal_expert(mdp)) == pytest.approx(
-        mdp.mu0 @ th.optimal_q(mdp)[1][0], abs=1e-6)
+        mdp.mu0 @ optimal_q(mdp)[1][0], abs=1e-6)
 
 
 def test_with_dynamics_copies_everything_but_P():

@@ -10,6 +10,7 @@ from ilcourse import theory, utils
 from ilcourse.algos import bc, dagger
 from ilcourse.algos import hg_dagger as hg
 from ilcourse.data import Transitions
+from ilcourse.envs import dp
 from ilcourse.envs.tabular import cliff_chain, gridworld, self_correcting_chain
 
 
@@ -70,8 +71,8 @@ def test_check_probability_errors(bad, error):
 def test_half_as_a_probability_is_the_same_type_error_everywhere():
     """The motivating case: "half" raised TypeError in one module and ValueError in another."""
     calls = {
-        "constant_beta": lambda: dagger.constant_beta("half"),
-        "exponential_beta": lambda: dagger.exponential_beta("half"),
+        "constant_beta": lambda: utils.constant_beta("half"),
+        "exponential_beta": lambda: utils.exponential_beta("half"),
         "MixturePolicy": lambda: dagger.MixturePolicy(None, None, "half"),
         "self_correcting_chain": lambda: self_correcting_chain(p_return="half"),
         "gridworld slip": lambda: gridworld(slip="half"),
@@ -138,7 +139,7 @@ def test_beta_schedules_and_their_names():
         utils.beta_at(lambda n: float(n), 3)
     # the exact and the sampled DAgger read a name the same way: both go through beta_schedule
     mdp = cliff_chain(20, recoverable=True, depth=3)
-    expert = theory.optimal_expert(mdp)
+    expert = dp.optimal_expert(mdp)
     for name in ("pure", "linear", "exponential"):  # ("constant" has beta_1 = 0.5: no learner yet)
         _, h = theory.tabular_dagger(mdp, expert, 0.01, n_rounds=5, beta=name)
         assert h["beta"] == by_name[name]
@@ -149,3 +150,10 @@ def test_simulated_human_validators():
         hg.SimulatedHuman(None, delay=1.5)
     with pytest.raises(TypeError, match=r"threshold must be a finite number > 0, got str"):
         hg.SimulatedHuman(None, threshold="high")
+
+
+def test_beta_schedules_give_documented_values():
+    assert [utils.constant_beta(0.3)(n) for n in (1, 5)] == [0.3, 0.3]
+    assert [utils.linear_beta(4)(n) for n in range(1, 7)] == [1.0, 0.75, 0.5, 0.25, 0.0, 0.0]
+    assert [utils.exponential_beta(0.5)(n) for n in range(1, 5)] == [1.0, 0.5, 0.25, 0.125]
+    assert [utils.pure_beta()(n) for n in range(1, 4)] == [1.0, 0.0, 0.0]

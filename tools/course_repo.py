@@ -5,7 +5,7 @@ running on Colab cannot see the address it was opened from). Instead of editing 
 notebook, an instructor sets ``Repository`` once and runs::
 
     make course-repo            # writes it into every notebook's first code cell
-    python book/course_repo.py --check   # exit 1 if a notebook disagrees (tests/test_course_repo.py)
+    python tools/course_repo.py --check   # exit 1 if a notebook disagrees (tests/test_course_repo.py)
 
 Only the ``COURSE_REPO = "..."`` line of the first code cell is rewritten; outputs stay cleared.
 """

@@ -1,6 +1,6 @@
 """Same seed, same numbers (``make reproduce``): execute every notebook twice, diff the text outputs.
 
-    python book/reproduce.py notebooks/*.ipynb          # exit 0: every notebook printed the same
+    python tools/reproduce.py notebooks/*.ipynb          # exit 0: every notebook printed the same
 
 Each notebook runs twice in fresh kernels (nbclient, in the notebook's own folder, as JupyterLab
 and nbval run it); the two runs go in parallel, one per core. Compared, cell by cell: what the

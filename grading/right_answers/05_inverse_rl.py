@@ -8,10 +8,10 @@ ANSWER_FUNCTIONS = {
         "ilcourse.envs.dp:soft_optimal_policy",
         # the forward pass and the feature expectations it gives
         "ilcourse.algos.maxent_irl:forward_pass",
-        "ilcourse.algos.maxent_irl:feature_expectations",
+        "ilcourse.theory:occupancy_features",
         "ilcourse.theory:state_distributions",
         "ilcourse.theory:feature_expectations",
-        "ilcourse.algos.irl_common:policy_occupancy",
+        "ilcourse.theory:policy_occupancy",
         # the gradient itself
         "ilcourse.algos.maxent_irl:gradient",
     ],

@@ -2,7 +2,7 @@
 (format: /work/exercise_spec.md point 1). Every one must pass every test of the exercise."""
 
 ANSWER_FUNCTIONS = {
-    # dart.dart uses this estimate inside its loop but takes a Task, not the two action arrays:
+    # dart.train uses this estimate inside its loop but takes a Task, not the two action arrays:
     # it cannot answer the exercise, so only the estimate itself is declared.
     "dart_noise": ["ilcourse.algos.dart:noise_covariance"],
 }

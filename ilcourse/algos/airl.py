@@ -43,7 +43,7 @@ Which assumptions the transfer guarantee needs, and which our gridworlds meet:
   visited) keeps its initial value 0. A changed map that opens a wall cell (``"shortcut"``) asks
   g about a state it never saw.
 
-``tabular_airl`` plays the game exactly: exact discounted (s, a, s') occupancies, the discriminator
+``train`` plays the game exactly: exact discounted (s, a, s') occupancies, the discriminator
 (g, h tables) fitted by L-BFGS to the exact logistic loss, and one Adam step of the policy along the
 exact discounted policy gradient of its reward f - log pi. ``soft_value_iteration`` builds the
 soft-optimal expert that the theory assumes.
@@ -164,8 +164,8 @@ def fit_airl_discriminator(rho_expert, rho_policy, pi, *, gamma: float = 0.9, g=
 
 @dataclass(frozen=True)
 class AIRLConfig:
-    """Tabular AIRL's settings; ``__post_init__`` checks them once, so ``tabular_airl`` below reads
-    as its pseudocode. ``tabular_airl(mdp, pi_e, n_iterations=150)`` builds one for you."""
+    """Tabular AIRL's settings; ``__post_init__`` checks them once, so ``train`` below reads
+    as its pseudocode. ``train(mdp, pi_e, n_iterations=150)`` builds one for you."""
 
     gamma: float = 0.9
     """The discount of the theory's infinite-horizon model, in [0, 1)."""
@@ -183,7 +183,7 @@ class AIRLConfig:
         check_positive_int("disc_steps", self.disc_steps)
 
 
-def tabular_airl(mdp, pi_expert, config: AIRLConfig | None = None, *, seed: int = 0, **settings):
+def train(mdp, pi_expert, config: AIRLConfig | None = None, *, seed: int = 0, **settings):
     """Exact tabular AIRL: alternate (1) the discriminator g, h fitted (L-BFGS, warm-started) to the
     exact discounted occupancies of the expert and of pi, and (2) one Adam step of the policy's
     softmax logits along the EXACT discounted policy gradient of its AIRL reward

@@ -43,7 +43,7 @@ thousands of steps::
     return the posterior mean reward, its optimal policy, the samples and the acceptance rate
 
 One chain can look settled and still be stuck, or move so slowly that its few thousand draws hold
-only a few dozen independent ones. ``bayesian_irl_chains`` therefore runs several independent chains
+only a few dozen independent ones. ``train_chains`` therefore runs several independent chains
 (different seeds, starts dispersed over the prior) and reports, per reward parameter, the two
 diagnostics of Vehtari, Gelman, Simpson, Carpenter & Bürkner (2021):
 
@@ -166,7 +166,7 @@ def log_prior(theta, prior: str, prior_scale: float) -> float:
 @dataclass(frozen=True)
 class BayesianIRLConfig:
     """Bayesian IRL's model and sampler settings; ``__post_init__`` checks them once, so
-    ``bayesian_irl`` below reads as its pseudocode. ``bayesian_irl(mdp, demos, n_samples=500)``
+    ``train`` below reads as its pseudocode. ``train(mdp, demos, n_samples=500)``
     builds one for you."""
 
     temperature: float = 1.0
@@ -202,9 +202,9 @@ class BayesianIRLConfig:
         object.__setattr__(self, "burn_in", check_int("burn_in", self.burn_in, low=0))
 
 
-def bayesian_irl(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, features=None,
-                 horizon: int | None = None, theta_init=None, seed: int = 0, verbose: bool = False,
-                 **settings):
+def train(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, features=None,
+          horizon: int | None = None, theta_init=None, seed: int = 0, verbose: bool = False,
+          **settings):
     """Sample the posterior over linear rewards by random-walk Metropolis-Hastings.
 
     Args:
@@ -403,15 +403,15 @@ def mcse_std(draws):
     return _per_parameter(one, draws)
 
 
-def bayesian_irl_chains(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, n_chains: int = 4,
-                        init_scale: float = 2.0, features=None, horizon: int | None = None, seed: int = 0,
-                        theta_init=None, verbose: bool = False, **settings):
-    """``bayesian_irl`` run as ``n_chains`` independent chains, pooled, with their diagnostics.
+def train_chains(mdp, demonstrations, config: BayesianIRLConfig | None = None, *, n_chains: int = 4,
+                 init_scale: float = 2.0, features=None, horizon: int | None = None, seed: int = 0,
+                 theta_init=None, verbose: bool = False, **settings):
+    """``train`` run as ``n_chains`` independent chains, pooled, with their diagnostics.
 
     Chain c has its own random numbers (seed c of ``np.random.SeedSequence(seed)``) and its own start,
     drawn from the prior widened by ``init_scale`` (N(0, (init_scale prior_scale)^2 I) for the Gaussian
     prior; uniform in the box for the uniform prior), so that chains which do not mix show it as R-hat
-    > 1. ``config``, ``settings``, ``features`` and ``horizon`` are ``bayesian_irl``'s (the same for
+    > 1. ``config``, ``settings``, ``features`` and ``horizon`` are ``train``'s (the same for
     every chain).
 
     Returns:
@@ -422,7 +422,7 @@ def bayesian_irl_chains(mdp, demonstrations, config: BayesianIRLConfig | None = 
             (n_chains,); ``n_solves`` (total); ``starts`` (n_chains, k); ``runs``, each chain's history.
     """
     if theta_init is not None:
-        raise ValueError("theta_init is drawn per chain by bayesian_irl_chains; use init_scale")
+        raise ValueError("theta_init is drawn per chain by train_chains; use init_scale")
     cfg = make_config(BayesianIRLConfig, config, settings, what="Bayesian IRL")
     mdp = check_mdp(mdp)
     n_chains = check_int("n_chains", n_chains, low=2)
@@ -438,8 +438,8 @@ def bayesian_irl_chains(mdp, demonstrations, config: BayesianIRLConfig | None = 
         else:
             start = cfg.prior_scale * start_rng.uniform(-1.0, 1.0, k)
         starts.append(start)
-        runs.append(bayesian_irl(mdp, demonstrations, cfg, features=features, horizon=horizon,
-                                 theta_init=start, seed=chain_seed, verbose=verbose)[2])
+        runs.append(train(mdp, demonstrations, cfg, features=features, horizon=horizon,
+                          theta_init=start, seed=chain_seed, verbose=verbose)[2])
     chains = np.stack([np.array(run["theta"]) for run in runs])  # (n_chains, n_samples, k)
     phi = check_features(mdp, features)
     rewards = np.einsum("sak,nk->nsa", phi, chains.reshape(-1, k))

@@ -36,7 +36,7 @@ from collections import deque
 import numpy as np
 
 from ilcourse.algos import ensemble
-from ilcourse.data import Trajectory, Transitions, _check_trajectories
+from ilcourse.data import Trajectory, Transitions, check_trajectories
 
 MODES = ("open", "ensemble")
 
@@ -51,7 +51,7 @@ def chunk_targets(trajectories: list[Trajectory], k: int) -> Transitions:
     """Pairs (s_t, [a_t, ..., a_{t+k-1}]) of every step of every episode: obs (N, obs_dim) and acts
     (N, k * act_dim), the chunk flattened in time order (pad: repeat the episode's last action)."""
     k = _check_k(k)
-    trajectories = _check_trajectories(trajectories)
+    trajectories = check_trajectories(trajectories)
     obs, chunks = [], []
     for t in trajectories:
         acts = np.asarray(t.acts).reshape(len(t), -1)

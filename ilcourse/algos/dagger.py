@@ -33,17 +33,14 @@ from ilcourse import evaluation
 from ilcourse.algos import bc
 from ilcourse.data import Trajectory, Transitions
 from ilcourse.stats import dataset_shift
-from ilcourse.utils import (  # noqa: F401 (the beta schedules, shared with theory.tabular_dagger)
+from ilcourse.utils import (
     beta_at,
     beta_schedule,
     check_int,
     check_positive_int,
     check_probability,
     constant_beta,
-    exponential_beta,
-    linear_beta,
     make_config,
-    pure_beta,
 )
 
 
@@ -90,7 +87,7 @@ def label_with_expert(trajectories: Sequence[Trajectory] | None, pi_expert) -> T
 @dataclass(frozen=True)
 class DAggerConfig:
     """DAgger's settings (BC's own are ``bc_kwargs``/``bc.BCConfig``); ``__post_init__`` checks
-    them once, so ``dagger`` below reads as the pseudocode. ``dagger(env, pi_expert, n_rounds=4)``
+    them once, so ``train`` below reads as the pseudocode. ``train(env, pi_expert, n_rounds=4)``
     builds one for you."""
 
     n_rounds: int = 8
@@ -133,8 +130,8 @@ class DAggerConfig:
         check_int("eval_seed", self.eval_seed)
 
 
-def dagger(env, pi_expert, config: DAggerConfig | None = None, *, initial_data: Transitions | None = None,
-           seed: int = 0, verbose: bool = False, **settings):
+def train(env, pi_expert, config: DAggerConfig | None = None, *, initial_data: Transitions | None = None,
+          seed: int = 0, verbose: bool = False, **settings):
     """DAgger: train on the learner's own states, labelled by ``pi_expert`` (pseudocode above).
 
     Args:

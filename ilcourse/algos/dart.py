@@ -68,8 +68,8 @@ def _default_fit(data: Transitions, seed: int):
 
 @dataclass(frozen=True)
 class DARTConfig:
-    """DART's settings; ``__post_init__`` checks them once, so ``dart`` below reads as the
-    pseudocode. ``dart(task, n_rounds=2)`` builds one for you."""
+    """DART's settings; ``__post_init__`` checks them once, so ``train`` below reads as the
+    pseudocode. ``train(task, n_rounds=2)`` builds one for you."""
 
     n_rounds: int = 3
     """Collection rounds; round 1 uses ``initial_noise``, later ones the estimate."""
@@ -94,8 +94,8 @@ def _action_dim(task) -> int:
     return box_dim(task.make_env().action_space, "the action space")
 
 
-def dart(task: Task, config: DARTConfig | None = None, *, fit=None, seed: int = 0, verbose: bool = False,
-         **settings):
+def train(task: Task, config: DARTConfig | None = None, *, fit=None, seed: int = 0, verbose: bool = False,
+          **settings):
     """Collect demonstrations of ``task`` with DART and train a BC policy on them.
 
     Args:

@@ -46,7 +46,7 @@ notebook 06 checks the theory to 1e-6, are ``ilcourse.algos.tabular_gail``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -57,7 +57,7 @@ from ilcourse.algos import ppo
 from ilcourse.data import Trajectory, Transitions
 from ilcourse.envs import box_dim
 from ilcourse.policies import mlp
-from ilcourse.utils import check_fraction, check_number, check_positive, check_positive_int
+from ilcourse.utils import check_fraction, check_number, check_positive, check_positive_int, make_config
 
 REWARD_FORMS = ("-log(1-D)", "log(D)", "log(D)-log(1-D)")
 
@@ -251,17 +251,6 @@ class GAILConfig:
         check_number("task_reward_weight", self.task_reward_weight)
 
 
-def _make_config(config, settings: dict) -> GAILConfig:
-    if config is not None and not isinstance(config, GAILConfig):
-        raise TypeError(f"config must be a GAILConfig or None, got {type(config).__name__}")
-    names = [f.name for f in fields(GAILConfig)]
-    unknown = sorted(set(settings) - set(names))
-    if unknown:
-        raise TypeError(f"unknown GAIL setting {unknown[0]!r}: expected one of the fields of GAILConfig "
-                        f"{names} (PPO's go in ppo_kwargs)")
-    return replace(config or GAILConfig(), **settings)
-
-
 def _expert_data(env, expert, cfg: GAILConfig, seed: int):
     """The checks that need the env and the demonstrations, and GAIL's data set-up: returns
     (train_set, heldout, heldout_demos, features, absorbing column, obs_dim, act_dim)."""
@@ -361,7 +350,7 @@ def train(
         pairs) and ``policy_accuracy`` (D < 1/2 on the policy's pairs), and ``heldout_demos``
         (the indices of the held-out demonstrations in ``expert``).
     """
-    cfg = _make_config(config, settings)
+    cfg = make_config(GAILConfig, config, settings, what="GAIL", elsewhere="(PPO's go in ppo_kwargs)")
     train_set, heldout, heldout_demos, features, absorbing_index, obs_dim, act_dim = _expert_data(
         env, expert, cfg, seed)
     features_t = torch.as_tensor(features)

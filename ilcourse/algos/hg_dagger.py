@@ -139,15 +139,15 @@ def hg_rollout(env, pi_learner, human: SimulatedHuman, n_episodes: int, seed: in
     return trajectories, masks
 
 
-def hg_dagger(env, human: SimulatedHuman, initial_data: Transitions, *, n_rounds: int = 8,
-              episodes_per_round: int = 5, bc_kwargs: dict | None = None, warm_start: bool = False,
-              eval_episodes: int = 20, eval_seed: int = 10_000, seed: int = 0,
-              verbose: bool = False):
+def train(env, human: SimulatedHuman, initial_data: Transitions, *, n_rounds: int = 8,
+          episodes_per_round: int = 5, bc_kwargs: dict | None = None, warm_start: bool = False,
+          eval_episodes: int = 20, eval_seed: int = 10_000, seed: int = 0,
+          verbose: bool = False):
     """HG-DAgger: aggregate only the human-driven segments of learner-driven episodes.
 
     Starts from ``pi_1 = bc.train(initial_data)`` (Kelly et al. start from behaviour cloning).
     ``bc_kwargs``, ``warm_start``, ``eval_episodes``, ``eval_seed`` are as in
-    ``ilcourse.algos.dagger.dagger``; collection episode i of round n is seeded seed + 1000 n + i.
+    ``ilcourse.algos.dagger.train``; collection episode i of round n is seeded seed + 1000 n + i.
 
     Returns ``(policy, history)`` with per-round lists ``round``, ``labels`` (human-chosen actions
     in D so far, the demonstrations included), ``new_labels``, ``expert_queries`` (the human's

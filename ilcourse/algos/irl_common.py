@@ -8,8 +8,8 @@ quantity it needs can be computed exactly; this module holds the ones both algor
 - demonstrations (lists of ``ilcourse.data.Trajectory`` of exactly T actions, or a pair of integer
   arrays ``(states (N, T), actions (N, T))``), checked against the MDP, and their empirical
   occupancy rho_D[t, s, a] = (1/N) #{i : s_t^i = s, a_t^i = a};
-- the exact occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s) of a policy (``policy_occupancy``, the
-  theory's routine, named here beside ``demo_occupancy``), and a vectorised sampler;
+- a vectorised sampler of demonstrations (the exact occupancy rho_pi[t, s, a] = d_pi^t(s) pi_t(a | s)
+  of a policy, which ``demo_occupancy`` estimates, is ``ilcourse.theory.policy_occupancy``);
 - the two reasons the IRL problem is ill-posed, as exact checks: a constant reward (every policy
   optimal) and potential-based shaping (Ng, Harada & Russell 1999; every optimal policy unchanged).
 
@@ -23,7 +23,7 @@ import numpy as np
 
 from ilcourse.data import Trajectory
 from ilcourse.envs.dp import check_mdp, per_state_action
-from ilcourse.theory import policy_occupancy, policy_table  # noqa: F401  (policy_occupancy: see above)
+from ilcourse.theory import policy_table
 from ilcourse.utils import check_finite_array, check_horizon, check_positive_int
 
 # ---------------------------------------------------------------------------------------------

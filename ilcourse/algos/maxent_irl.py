@@ -24,7 +24,7 @@ start); for sampled demonstrations on stochastic dynamics the two differ by a ze
 MaxEnt IRL follows the second line, whose gradient is mu_E - mu(theta) (``log_likelihood`` computes
 both lines).
 
-Pseudocode (``maxent_irl`` follows it line by line)::
+Pseudocode (``train`` follows it line by line)::
 
     mu_E <- sum_t rho_E[t] . phi                        # the expert's feature expectations
     theta <- theta_init (0)
@@ -147,11 +147,6 @@ def forward_pass(P, mu0, pi) -> np.ndarray:
     return rho
 
 
-# mu = sum_{t, s, a} rho[t, s, a] phi(s, a) for rho (T, S, A) and phi (S, A, k): the theory's
-# ``occupancy_features``, under the name of the MaxEnt derivation (which notebook 05 calls).
-feature_expectations = occupancy_features
-
-
 # ---------------------------------------------------------------------------------------------
 # The objective and its gradient (exact)
 # ---------------------------------------------------------------------------------------------
@@ -183,7 +178,7 @@ def log_likelihood(mdp, theta, *, demonstrations=None, expert_policy=None, featu
     if form == "policy":
         return log_likelihood_of_policy(mdp, pi, rho_E)
     if form == "dual":
-        return float(np.asarray(theta) @ feature_expectations(rho_E, phi) - mdp.mu0 @ V[0])
+        return float(np.asarray(theta) @ occupancy_features(rho_E, phi) - mdp.mu0 @ V[0])
     raise ValueError(f"form must be 'policy' or 'dual', got {form!r}")
 
 
@@ -196,7 +191,7 @@ def gradient(mdp, theta, *, demonstrations=None, expert_policy=None, features=No
     rho_E = _expert_occupancy(mdp, demonstrations, expert_policy, T)
     P = transition_matrix(mdp)
     pi, _ = soft_backward_pass(P, linear_reward(phi, theta), T)
-    return feature_expectations(rho_E, phi) - feature_expectations(forward_pass(P, mdp.mu0, pi), phi)
+    return occupancy_features(rho_E, phi) - occupancy_features(forward_pass(P, mdp.mu0, pi), phi)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -206,8 +201,8 @@ def gradient(mdp, theta, *, demonstrations=None, expert_policy=None, features=No
 
 @dataclass(frozen=True)
 class MaxEntConfig:
-    """MaxEnt IRL's optimiser settings; ``__post_init__`` checks them once, so ``maxent_irl`` below
-    reads as the pseudocode. ``maxent_irl(mdp, demos, n_iters=500)`` builds one for you."""
+    """MaxEnt IRL's optimiser settings; ``__post_init__`` checks them once, so ``train`` below
+    reads as the pseudocode. ``train(mdp, demos, n_iters=500)`` builds one for you."""
 
     n_iters: int = 3000
     """At most this many gradient steps (one backward + one forward pass each)."""
@@ -225,8 +220,8 @@ class MaxEntConfig:
         check_number("l2", self.l2, low=0.0)
 
 
-def maxent_irl(mdp, demonstrations=None, config: MaxEntConfig | None = None, *, expert_policy=None,
-               features=None, horizon: int | None = None, theta_init=None, verbose: bool = False, **settings):
+def train(mdp, demonstrations=None, config: MaxEntConfig | None = None, *, expert_policy=None,
+          features=None, horizon: int | None = None, theta_init=None, verbose: bool = False, **settings):
     """Maximum-entropy IRL by gradient ascent on the demonstrations' log-likelihood.
 
     Args:
@@ -260,7 +255,7 @@ def maxent_irl(mdp, demonstrations=None, config: MaxEntConfig | None = None, *, 
 
     P = transition_matrix(mdp)
     nnz = int(np.count_nonzero(mdp.P))  # the work of one product with P, dense or sparse
-    mu_E = feature_expectations(rho_E, phi)  # the expert's feature expectations
+    mu_E = occupancy_features(rho_E, phi)  # the expert's feature expectations
     m, v = np.zeros(k), np.zeros(k)           # Adam's moment estimates
     beta1, beta2, adam_eps = 0.9, 0.999, 1e-12
     history: dict[str, Any] = {"theta": [], "log_likelihood": [], "grad_max": [], "n_backward": [],
@@ -273,7 +268,7 @@ def maxent_irl(mdp, demonstrations=None, config: MaxEntConfig | None = None, *, 
         rho = forward_pass(P, mdp.mu0, pi)
         n_solves += 1
         # the gradient of the log-likelihood: expert's minus the model's feature expectations
-        grad = mu_E - feature_expectations(rho, phi) - l2 * theta
+        grad = mu_E - occupancy_features(rho, phi) - l2 * theta
         history["theta"].append(theta.copy())
         history["log_likelihood"].append(float(theta @ mu_E - mdp.mu0 @ V[0] - 0.5 * l2 * theta @ theta))
         history["grad_max"].append(float(np.max(np.abs(grad))))

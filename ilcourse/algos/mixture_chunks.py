@@ -19,8 +19,8 @@ from ilcourse.policies import GaussianMixturePolicy
 from ilcourse.utils import check_positive, check_positive_int
 
 
-def train_mixture(demos, seed: int = 0, n_steps: int = 3000, chunk: int = 6, n_components: int = 2,
-                  min_std: float = 0.1, lr: float = 1e-3) -> GaussianMixturePolicy:
+def train(demos, seed: int = 0, n_steps: int = 3000, chunk: int = 6, n_components: int = 2,
+          min_std: float = 0.1, lr: float = 1e-3) -> GaussianMixturePolicy:
     """Fit an ``n_components`` mixture over chunks of ``chunk`` actions, ``n_steps`` Adam steps.
 
     ``demos`` is a list of ``Trajectory``. Returns the fitted ``GaussianMixturePolicy`` (its

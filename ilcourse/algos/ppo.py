@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -45,7 +45,7 @@ from torch import nn
 from tqdm.auto import tqdm
 
 from ilcourse.policies import GaussianPolicy, mlp
-from ilcourse.utils import check_number, check_positive, check_positive_int, check_probability
+from ilcourse.utils import check_number, check_positive, check_positive_int, check_probability, make_config
 
 
 def make_envs(env, n_envs: int) -> list[gym.Env]:
@@ -180,17 +180,6 @@ class PPOConfig:
         object.__setattr__(self, "hidden", tuple(check_positive_int("hidden[i]", h) for h in self.hidden))
 
 
-def make_config(config: PPOConfig | None = None, **overrides) -> PPOConfig:
-    """``config`` (default: ``PPOConfig()``) with ``overrides`` replaced, each name checked."""
-    if config is not None and not isinstance(config, PPOConfig):
-        raise TypeError(f"config must be a PPOConfig or None, got {type(config).__name__}")
-    unknown = sorted(set(overrides) - {f.name for f in fields(PPOConfig)})
-    if unknown:
-        raise TypeError(f"unknown PPO setting {unknown[0]!r}: expected one of the fields of PPOConfig "
-                        f"{[f.name for f in fields(PPOConfig)]}")
-    return replace(config or PPOConfig(), **overrides)
-
-
 def train(
     env,
     config: PPOConfig | None = None,
@@ -225,7 +214,7 @@ def train(
         episodes that ended in the iteration; nan if none did), ``reward`` (mean reward
         optimised), ``policy_loss``, ``value_loss``, ``entropy``, ``approx_kl``, ``clip_fraction``.
     """
-    cfg = make_config(config, **settings)
+    cfg = make_config(PPOConfig, config, settings, what="PPO")
     if reward_fn is not None and not callable(reward_fn):
         raise TypeError(f"reward_fn must be callable batch -> rewards, got {type(reward_fn).__name__}")
     n_envs, n_steps, gamma = cfg.n_envs, cfg.n_steps, cfg.gamma  # the loop's most used symbols

@@ -17,7 +17,7 @@ prefixes no demonstration contains: that is exposure bias (Ranzato et al. 2016, 
 training with recurrent neural networks", ICLR), the covariate shift of notebook 03 with the
 prefix as the state. The fixes are those of notebook 04:
 
-- **DAgger for sequences** (``dagger``; Ross, Gordon & Bagnell 2011): generate with the current
+- **DAgger for sequences** (``train_dagger``; Ross, Gordon & Bagnell 2011): generate with the current
   model, ask the oracle for the right next token at every prefix the model produced, aggregate,
   retrain. It needs an oracle that can label ANY prefix (``RunningSum.oracle``).
 - **Scheduled sampling** (Bengio et al. 2015, NeurIPS) is DAgger's heuristic cousin without an
@@ -266,10 +266,10 @@ def after_first_mistake(errors, max_lag: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 # -- DAgger for sequences ---------------------------------------------------------------------------
-def dagger(task: RunningSum, *, n_expert: int = 100, n_rounds: int = 3, per_round: int = 100,
-           steps_per_round: int = 120, labels_off_track: bool = True, typo_rate: float = 0.0,
-           typo_shift: int | None = None, hidden: int = 32, batch_size: int = 32, lr: float = 1e-2,
-           seed: int = 0, verbose: bool = False):
+def train_dagger(task: RunningSum, *, n_expert: int = 100, n_rounds: int = 3, per_round: int = 100,
+                 steps_per_round: int = 120, labels_off_track: bool = True, typo_rate: float = 0.0,
+                 typo_shift: int | None = None, hidden: int = 32, batch_size: int = 32, lr: float = 1e-2,
+                 seed: int = 0, verbose: bool = False):
     """DAgger with the model's own generated prefixes (Ross, Gordon & Bagnell 2011, Alg. 3.1, beta = 0
     after the first round).
 
@@ -344,11 +344,11 @@ def inject_typos(task: RunningSum, prompts, replies, typo_rate: float, seed: int
     return replies
 
 
-def behaviour_cloning(task: RunningSum, *, n_conversations: int = 400, n_steps: int = 480,
-                      typo_rate: float = 0.0, typo_shift: int | None = None, hidden: int = 32,
-                      batch_size: int = 32, lr: float = 1e-2, seed: int = 0):
+def train_bc(task: RunningSum, *, n_conversations: int = 400, n_steps: int = 480,
+             typo_rate: float = 0.0, typo_shift: int | None = None, hidden: int = 32,
+             batch_size: int = 32, lr: float = 1e-2, seed: int = 0):
     """SFT / BC baseline: teacher forcing on n_conversations expert conversations (same prompt
-    seeds as ``dagger``'s first round). Returns ``(model, history)``.
+    seeds as ``train_dagger``'s first round). Returns ``(model, history)``.
 
     ``typo_rate > 0`` is the off-policy control for DAgger: the expert's replies get typos
     (``inject_typos``), so some prefixes are off the expert's track, and every turn is labelled by

@@ -5,7 +5,7 @@ GAIL's alternation computed with no sampling, so that notebook 06 checks the the
     optimal_discriminator(rho_E, rho_pi)    D*(s, a) = rho_E / (rho_E + rho_pi)
     gail_objective(D, rho_E, rho_pi)        E_rho_E[log D] + E_rho_pi[log(1 - D)]
                                             (= 2 JS(rho_E, rho_pi) - log 4 at D*)
-    tabular_gail(mdp, rho_E)                alternate D's fit and a policy-gradient step on its reward
+    train(mdp, rho_E)                       alternate D's fit and a policy-gradient step on its reward
 
 The label convention and the reward forms are GAIL's (``ilcourse.algos.gail``'s module docstring).
 """
@@ -110,9 +110,9 @@ def fit_tabular_discriminator(rho_expert, rho_policy, *, n_steps: int = 40, seed
     return 1.0 / (1.0 + np.exp(-f)), curve
 
 
-def tabular_gail(mdp, rho_expert, *, n_iterations: int = 300, lr: float = 0.1,
-                 reward_form: str = "-log(1-D)", task_reward_weight: float = 0.0, eps: float = 1e-8,
-                 terminal_states=None, seed: int = 0):
+def train(mdp, rho_expert, *, n_iterations: int = 300, lr: float = 0.1,
+          reward_form: str = "-log(1-D)", task_reward_weight: float = 0.0, eps: float = 1e-8,
+          terminal_states=None, seed: int = 0):
     """Exact tabular GAIL: D = D*(rho_E, rho_pi) exactly, then one Adam step along the EXACT policy
     gradient of the per-step return E_{rho_pi}[r_D(s, a)] of a stationary softmax table pi_theta.
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, HORIZON_KNOB, Result, _with_default, demo
+from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, HORIZON_KNOB, Result, demo, with_default
 
 
 @demo(
@@ -10,8 +10,8 @@ from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, HORIZON_KNOB, Res
     notebook="03_compounding_errors (section 5)",
     help="BC on PushBox: the cloned policy's box drifts away from the expert's. Lecture settings: "
     "20 demonstrations, T = 150, 10 evaluation episodes, 60 epochs (the notebook: 20 episodes).",
-    knobs=[_with_default(DEMOS_KNOB, 20), _with_default(HORIZON_KNOB, 150),
-           _with_default(EPISODES_KNOB, 10)],
+    knobs=[with_default(DEMOS_KNOB, 20), with_default(HORIZON_KNOB, 150),
+           with_default(EPISODES_KNOB, 10)],
 )
 def bc_drift(args, progress) -> Result:
     import gymnasium as gym

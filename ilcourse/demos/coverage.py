@@ -7,11 +7,11 @@ import argparse
 from ilcourse.demos.registry import (
     EPISODES_KNOB,
     Result,
-    _with_default,
     demo,
     knob,
     positive_float,
     positive_int,
+    with_default,
 )
 
 
@@ -30,7 +30,7 @@ from ilcourse.demos.registry import (
                 help="width of the narrow dataset's wedge of targets, <= 180 (default %(default)s)"),
            knob("--steps", type=positive_int, default=1500,
                 help="gradient steps per network, the same for every dataset (default %(default)s)"),
-           _with_default(EPISODES_KNOB, 100)],
+           with_default(EPISODES_KNOB, 100)],
 )
 def coverage(args, progress) -> Result:
     import math

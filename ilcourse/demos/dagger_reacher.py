@@ -7,10 +7,10 @@ from ilcourse.demos.registry import (
     EPISODES_KNOB,
     HORIZON_KNOB,
     Result,
-    _with_default,
     demo,
     knob,
     positive_int,
+    with_default,
 )
 
 
@@ -22,9 +22,9 @@ from ilcourse.demos.registry import (
     "the notebook's protocol (20 demonstrations, 7 rounds of 20 episodes, warm start, 300 gradient "
     "steps a round, 50 evaluation episodes) for one training seed (the notebook: 5), and BC trained "
     "for 4,000 steps of 1,024 (the notebook's BC at its best: 10,000, --bc-steps 10000, ~15 s more).",
-    knobs=[_with_default(DEMOS_KNOB, 20), _with_default(HORIZON_KNOB, 100),
+    knobs=[with_default(DEMOS_KNOB, 20), with_default(HORIZON_KNOB, 100),
            knob("--rounds", type=positive_int, default=7, help="DAgger rounds (default %(default)s)"),
-           _with_default(EPISODES_KNOB, 50),
+           with_default(EPISODES_KNOB, 50),
            knob("--bc-steps", type=positive_int, default=4000,
                 help="BC's Adam steps of 1,024 pairs (default %(default)s)")],
 )
@@ -48,10 +48,10 @@ def dagger_reacher(args, progress) -> Result:
                     eval_seed=10_000, bc_kwargs=dict(n_steps=300, val_fraction=0.0, lr=3e-3), seed=args.seed)
     progress(f"DAgger: {args.rounds} rounds")
     initial_data = Transitions.from_trajectories(demos)
-    pi_dagger, history = dg.dagger(env, pi_expert, beta="pure", initial_data=initial_data, **protocol)
+    pi_dagger, history = dg.train(env, pi_expert, beta="pure", initial_data=initial_data, **protocol)
     labels = np.array(history["labels"])
     # BC at its best with as many labels: the same demonstrations plus the expert driving the episodes
-    # DAgger collected (seeds seed + 1000 n, as dagger() uses), trained as the notebook trains it.
+    # DAgger collected (seeds seed + 1000 n, as dg.train uses), trained as the notebook trains it.
     progress(f"BC on as many expert labels ({args.bc_steps:,} steps)")
     by_expert = [t for n in range(1, args.rounds + 1)
                  for t in rollout(env, pi_expert, protocol["episodes_per_round"], seed=args.seed + 1000 * n)]

@@ -27,10 +27,10 @@ def exposure_bias(args, progress) -> Result:
     task = RunningSum()
     prompts = task.sample_prompts(args.conversations, seed=10_000)
     progress("SFT (teacher forcing)")
-    sft, _ = sq.behaviour_cloning(task, n_conversations=400, n_steps=480, seed=args.seed)
+    sft, _ = sq.train_bc(task, n_conversations=400, n_steps=480, seed=args.seed)
     progress("DAgger for sequences")
-    dagger, _ = sq.dagger(task, n_expert=100, n_rounds=3, per_round=100, steps_per_round=120, typo_rate=typo,
-                          seed=args.seed)
+    dagger, _ = sq.train_dagger(task, n_expert=100, n_rounds=3, per_round=100, steps_per_round=120,
+                                typo_rate=typo, seed=args.seed)
     progress("measure")
     turns = np.arange(1, task.length + 1)
     fig, ax = plt.subplots(figsize=(7, 4), layout="constrained")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, _with_default, demo, knob, positive_int
+from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, demo, knob, positive_int, with_default
 
 
 @demo(
@@ -11,9 +11,9 @@ from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, _with_def
     help="GAIL against BC from the same 4 demonstrations on Steer (a point mass steered to a goal "
     "past an obstacle): GAIL's policy learns from its own rollouts, BC only from the expert's states. "
     "Lecture settings = the notebook's: 40,000 env steps of GAIL (PPO inside), 100 evaluation episodes.",
-    knobs=[_with_default(DEMOS_KNOB, 4),
+    knobs=[with_default(DEMOS_KNOB, 4),
            knob("--steps", type=positive_int, default=40_000, help="GAIL's env steps (default %(default)s)"),
-           _with_default(EPISODES_KNOB, 100)],
+           with_default(EPISODES_KNOB, 100)],
 )
 def gail_steer(args, progress) -> Result:
     import matplotlib.pyplot as plt

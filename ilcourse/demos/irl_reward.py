@@ -23,20 +23,21 @@ def irl_reward(args, progress) -> Result:
 
     from ilcourse import theory
     from ilcourse.algos import irl_common, maxent_irl
+    from ilcourse.envs.dp import soft_optimal_policy
     from ilcourse.envs.tabular import gridworld
     from ilcourse.viz import plots
 
     grid = gridworld()
     r_true = grid.features @ (args.rationality * grid.theta_true)
     progress("the soft-optimal expert")
-    pi_expert, _ = theory.soft_optimal_policy(grid, r_true)
+    pi_expert, _ = soft_optimal_policy(grid, r_true)
     one_hot = np.eye(grid.n_states)  # one free reward per state
     progress("MaxEnt IRL")
     if args.demos is None:
-        reward, _, history = maxent_irl.maxent_irl(grid, expert_policy=pi_expert, features=one_hot)
+        reward, _, history = maxent_irl.train(grid, expert_policy=pi_expert, features=one_hot)
     else:
         demos = irl_common.sample_demonstrations(grid, pi_expert, args.demos, seed=args.seed)
-        reward, _, history = maxent_irl.maxent_irl(grid, demos, features=one_hot)
+        reward, _, history = maxent_irl.train(grid, demos, features=one_hot)
     reachable = theory.state_distributions(grid, pi_expert).sum(axis=0) > 0
     side = int(round(np.sqrt(grid.n_states)))
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, _with_default, demo, knob, positive_int
+from ilcourse.demos.registry import DEMOS_KNOB, EPISODES_KNOB, Result, demo, knob, positive_int, with_default
 
 SPLIT_DISTANCE = 0.35  # where the expert turns: 0.35 in front of the obstacle's centre
 CHUNK, EXECUTE = 6, 4  # the mixture predicts 6 actions and plays 4 of them per draw
@@ -31,13 +31,6 @@ def bimodal_demos(env, n_layouts: int, seed: int):
                              seed=seed)]
 
 
-def train_mixture(demos, seed: int, n_steps: int = 3000):
-    """The 2-component mixture over chunks of CHUNK actions of 02b (``algos.mixture_chunks``)."""
-    from ilcourse.algos.mixture_chunks import train_mixture as fit
-
-    return fit(demos, seed=seed, n_steps=n_steps, chunk=CHUNK, n_components=2, min_std=0.1)
-
-
 @demo(
     "multimodal",
     notebook="02b_multimodal_bc (sections 2-4)",
@@ -45,15 +38,15 @@ def train_mixture(demos, seed: int, n_steps: int = 3000):
     "MSE behaviour cloning averages the two and drives into the obstacle, a mixture over action chunks "
     "commits to one side. Lecture settings: 50 layouts demonstrated on both sides, 3,000 mixture steps, "
     "100 evaluation episodes.",
-    knobs=[_with_default(DEMOS_KNOB, 50),
+    knobs=[with_default(DEMOS_KNOB, 50),
            knob("--steps", type=positive_int, default=3000,
                 help="the mixture's Adam steps (default %(default)s)"),
-           _with_default(EPISODES_KNOB, 100)],
+           with_default(EPISODES_KNOB, 100)],
 )
 def multimodal(args, progress) -> Result:
     import matplotlib.pyplot as plt
 
-    from ilcourse.algos import bc
+    from ilcourse.algos import bc, mixture_chunks
     from ilcourse.data import Transitions
     from ilcourse.envs.steer import passed_side
     from ilcourse.evaluation import evaluate
@@ -66,7 +59,9 @@ def multimodal(args, progress) -> Result:
     progress("MSE behaviour cloning")
     mse, _ = bc.train(Transitions.from_trajectories(demos), loss="mse", val_fraction=0.1, seed=args.seed)
     progress("mixture over action chunks")
-    mixture = train_mixture(demos, args.seed, n_steps=args.steps)
+    # 02b's mixture: 2 components over chunks of CHUNK actions
+    mixture = mixture_chunks.train(demos, seed=args.seed, n_steps=args.steps, chunk=CHUNK, n_components=2,
+                                   min_std=0.1)
     policies = {"MSE": mse,
                 "mixture, drawn every step": MixtureChunkPolicy(mixture, CHUNK, 2, execute=1, seed=args.seed),
                 f"mixture, committed for {EXECUTE} steps":

@@ -16,7 +16,7 @@ class Result:
     """What a demo hands back to the runner.
 
     figure: a matplotlib Figure. replay: ``(learner, env, expert)`` for
-    ``ilcourse.viz.meshcat.replay`` (expert may be None), or None for a demo with nothing 3D.
+    ``ilcourse.viz.replay.replay`` (expert may be None), or None for a demo with nothing 3D.
     lines: the numbers to print, one string per line.
     """
 
@@ -90,6 +90,7 @@ EPISODES_KNOB = knob("--episodes", type=positive_int,
                      help="evaluation episodes per policy (default %(default)s)")
 
 
-def _with_default(k, default):
+def with_default(k, default):
+    """The knob ``k`` (flags, argparse keywords) with another default: a demo's own lecture setting."""
     flags, kwargs = k
     return flags, {**kwargs, "default": default}

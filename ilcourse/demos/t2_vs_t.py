@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from ilcourse.demos.registry import HORIZON_KNOB, Result, _with_default, demo, knob, probability
+from ilcourse.demos.registry import HORIZON_KNOB, Result, demo, knob, probability, with_default
 
 
 @demo(
@@ -14,7 +14,7 @@ from ilcourse.demos.registry import HORIZON_KNOB, Result, _with_default, demo, k
     help="The exact T^2 vs T plot: BC's cost on the cliff chain grows like T^2 epsilon, on the "
     "self-correcting chain like T epsilon (exact DP, no sampling). Lecture settings = the notebook's: "
     "epsilon 0.001, horizons 10 .. 200.",
-    knobs=[_with_default(HORIZON_KNOB, 200),
+    knobs=[with_default(HORIZON_KNOB, 200),
            knob("--epsilon", type=probability, default=1e-3,
                 help="BC's per-step error on the expert's states (default %(default)s)")],
 )
@@ -23,8 +23,9 @@ def t2_vs_t(args, progress) -> Result:
     import numpy as np
 
     from ilcourse import theory
+    from ilcourse.envs.dp import optimal_expert
     from ilcourse.envs.tabular import TabularMDP, cliff_chain, self_correcting_chain
-    from ilcourse.theory import imitate_with_error, optimal_expert
+    from ilcourse.theory import imitate_with_error
     from ilcourse.viz import plots
 
     if args.horizon < 2:

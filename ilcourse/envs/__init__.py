@@ -9,6 +9,12 @@
 The physics modules are imported lazily by Gymnasium (entry points are strings), so
 ``import ilcourse`` stays fast and does not need MuJoCo unless you make a Reacher.
 
+Each task class answers the two questions the rest of the package asks about a task:
+``env.make_expert(**kwargs)``, its scripted expert (what ``ilcourse.experts.expert_for`` returns),
+and ``env.replay_shapes(obs)``, what a replay draws at each observation (plain data,
+``ilcourse.envs.shapes.Shape``; ``ilcourse.viz.replay`` draws it). So a new task is one module here
+plus its line in ``_ENVS`` below; nothing elsewhere dispatches on the task's class.
+
 PushBox, Reacher and Steer have a state API: ``state = env.get_state()`` is a plain dict of numbers
 and numpy arrays (each env's docstring lists the fields), ``obs = env.set_state(state)`` puts
 the simulation in exactly that state and returns its observation (no step is taken). All

@@ -1,5 +1,6 @@
 """The top-down arena PushBox and Steer share: its walls, the obstacle, the wall that blocks one
-side of it, and the numpy drawing of all three (both envs add their own moving bodies).
+side of it, the numpy drawing of all three, and the replay's floor and edges (both envs add their
+own moving bodies).
 
 Arena units, y points UP; the arena is the square ``[lo, hi]^2`` (``env.arena_bounds``).
 """
@@ -12,6 +13,8 @@ import weakref
 
 import numpy as np
 import pymunk
+
+from ilcourse.envs.shapes import Shape, pose, wall
 
 SIDES = ("left", "right")
 
@@ -110,3 +113,27 @@ def draw_arena(env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def draw_disk(img, x, y, centre, radius, colour) -> None:
     """Colour the pixels of ``img`` whose centres (``x``, ``y``) lie within ``radius`` of ``centre``."""
     img[(x - centre[0]) ** 2 + (y - centre[1]) ** 2 <= radius**2] = colour
+
+
+# The 3D replay's scenery (``env.replay_shapes``): the 2D world as flat solids on the floor z = 0.
+
+
+def arena_extent(env) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max); ``env.arena_bounds`` gives (lo, hi) for both x and y."""
+    b = np.asarray(env.arena_bounds, dtype=np.float64).ravel()
+    x_min, y_min, x_max, y_max = (float(v) for v in (b if b.size == 4 else b[[0, 0, 1, 1]]))
+    return x_min, y_min, x_max, y_max
+
+
+def floor_shape(env, h: float) -> Shape:
+    """The arena's floor: a slab ``h / 2`` thick whose top face is z = 0 (shared scenery)."""
+    x0, y0, x1, y1 = arena_extent(env)
+    return Shape("floor", "box", ((x1 - x0) / 2, (y1 - y0) / 2, h / 4), (0.93, 0.93, 0.9, 1.0),
+                 pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 4))[None], shared=True)
+
+
+def edge_shapes(env, h: float) -> list[Shape]:
+    """The arena's four edges, walls ``env.wall_radius`` wide and ``h`` high (shared scenery)."""
+    x0, y0, x1, y1 = arena_extent(env)
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    return [wall(f"edge{i}", corners[i], corners[(i + 1) % 4], env.wall_radius, h) for i in range(4)]

@@ -48,10 +48,6 @@ def per_state_action(mdp: TabularMDP, values, name: str) -> np.ndarray:
     return values
 
 
-# The private names that theory (and notebooks written before these were public) use.
-_check_mdp, _per_state_action = check_mdp, per_state_action
-
-
 def _horizon(mdp: TabularMDP, horizon) -> int:
     return check_horizon(horizon, default=mdp.horizon)
 
@@ -68,9 +64,9 @@ def optimal_q(mdp, horizon: int | None = None, cost=None) -> tuple[np.ndarray, n
 
     Returns Q (T, S, A) and V (T + 1, S); J(pi*) = mu0 @ V[0].
     """
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     T = _horizon(mdp, horizon)
-    C = mdp.cost if cost is None else _per_state_action(mdp, cost, "cost")
+    C = mdp.cost if cost is None else per_state_action(mdp, cost, "cost")
     Q = np.zeros((T, mdp.n_states, mdp.n_actions))
     V = np.zeros((T + 1, mdp.n_states))
     for t in reversed(range(T)):
@@ -100,9 +96,9 @@ def soft_optimal_policy(mdp, reward, horizon: int | None = None) -> tuple[np.nda
     pi maximises E[sum_t r(s_t, a_t) - log pi_t(a_t | s_t)] and that maximum is mu0 @ V[0]
     (Ziebart et al. 2008; 2010). Returns pi (T, S, A) and V (T + 1, S).
     """
-    mdp = _check_mdp(mdp)
+    mdp = check_mdp(mdp)
     T = _horizon(mdp, horizon)
-    r = _per_state_action(mdp, reward, "reward")
+    r = per_state_action(mdp, reward, "reward")
     pi = np.zeros((T, mdp.n_states, mdp.n_actions))
     V = np.zeros((T + 1, mdp.n_states))
     for t in reversed(range(T)):

@@ -73,11 +73,14 @@ from ilcourse.envs.arena import (
     SIDES,
     add_static_arena,
     add_velocity_drive,
-    blocked_wall,  # noqa: F401  (re-exported: pushbox.blocked_wall)
+    blocked_wall,
     draw_arena,
     draw_disk,
+    edge_shapes,
+    floor_shape,
     track_space,
 )
+from ilcourse.envs.shapes import Shape, pose, rotation_z, wall
 from ilcourse.utils import check_finite_array, check_number
 
 
@@ -439,6 +442,57 @@ class PushBoxEnv(gym.Env):
         img[(np.abs(u) <= half) & (np.abs(v) <= half)] = (70, 110, 210)
         draw_disk(img, x, y, self.agent.position, self.agent_radius, (220, 60, 60))
         return img
+
+    # ------------------------------------------------------------------ what the package asks a task
+    def make_expert(self, side: str = "left", seed: int = 0) -> PushBoxExpert:
+        """The scripted expert of this task (``PushBoxExpert``; ``ilcourse.experts.expert_for``)."""
+        return PushBoxExpert(self, side=side, seed=seed)
+
+    def replay_shapes(self, obs) -> list[Shape]:
+        """PushBox seen from above, for a replay: the agent disk, the box, the goal marker, the
+        obstacle and its blocking wall, the floor and the arena's edges, at each row of ``obs``.
+
+        Positions come straight from the observations ``obs`` (F, obs_dim) (``OBS_LAYOUT``), sizes
+        from the geometry constants. The 2D world is drawn as flat solids on the floor z = 0.
+        """
+        obs = np.asarray(obs, dtype=np.float64)
+
+        def part(name):
+            return obs[:, self.OBS_LAYOUT[name]]
+
+        agent_xy, box_xy, goal_xy = part("agent_xy"), part("box_xy"), part("goal_xy")
+        cos_sin = part("box_rot")
+        angle = np.arctan2(cos_sin[:, 1], cos_sin[:, 0])
+        has_obstacle = part("obstacle_flag")[0, 0] > 0.5
+        obstacle_xy = part("obstacle_xy")[:1]
+
+        r_agent = float(self.agent_radius)
+        half_box = float(np.mean(self.box_size)) / 2  # box_size is the side length
+        h = 0.4 * r_agent  # thickness of the flat solids
+
+        def at(xy, z, angles=None):
+            return np.array(
+                [
+                    pose((x, y, z), rotation_z(0.0 if angles is None else angles[i]))
+                    for i, (x, y) in enumerate(xy)
+                ]
+            )
+
+        shapes = [
+            floor_shape(self, h),
+            Shape("agent", "cylinder", (r_agent, h), (0.85, 0.35, 0.1, 1.0), at(agent_xy, h)),
+            Shape("box", "box", (half_box, half_box, h), (0.45, 0.3, 0.15, 1.0), at(box_xy, h, angle)),
+            # The goal marker: a flat disk of radius goal_tolerance (box centre inside it = success).
+            Shape("goal", "cylinder", (float(self.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
+                  at(goal_xy[:1], h / 8)),
+        ]
+        if has_obstacle:
+            shapes.append(Shape("obstacle", "cylinder", (float(self.obstacle_radius), h),
+                                (0.3, 0.3, 0.3, 1.0), at(obstacle_xy, h)))
+            if self.blocked_side is not None:
+                start, end = blocked_wall(obstacle_xy[0], goal_xy[0], self.blocked_side)
+                shapes.append(wall("blocked_wall", start, end, self.wall_radius, h, shared=False))
+        return shapes + edge_shapes(self, h)
 
 
 class PushBoxExpert:

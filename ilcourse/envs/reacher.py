@@ -55,6 +55,7 @@ import gymnasium as gym
 import numpy as np
 
 from ilcourse.envs import check_state
+from ilcourse.envs.shapes import Shape, mujoco_shapes
 from ilcourse.utils import choose_mujoco_gl  # noqa: E402
 
 choose_mujoco_gl()  # also done by `import ilcourse`; repeated for `import ilcourse.envs.reacher`
@@ -387,6 +388,21 @@ class ReacherEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    # ------------------------------------------------------------------ what the package asks a task
+    def make_expert(self, kp: float = 2.0, kd: float = 0.15) -> ReacherExpert:
+        """The scripted expert of this task (``ReacherExpert``; ``ilcourse.experts.expert_for``)."""
+        return ReacherExpert(self, kp=kp, kd=kd)
+
+    def replay_shapes(self, obs) -> list[Shape]:
+        """The arm and the target at each row of the observations ``obs`` (F, obs_dim), for a
+        replay: obs -> joint angles (``qpos_from_obs``) -> MuJoCo's geom poses (``mujoco_shapes``)."""
+        q_and_target = [qpos_from_obs(o) for o in obs]
+        qpos = np.array([q for q, _ in q_and_target])
+        # The target is a mocap body: its (x, y) from the observation, its height from the model.
+        target_z = self.model.body_pos[self.model.body("target").id, 2]
+        mocap = np.array([[[x, y, target_z]] for _, (x, y) in q_and_target])
+        return mujoco_shapes(self.model, qpos, mocap)
 
 
 class ReacherExpert:

@@ -61,8 +61,11 @@ from ilcourse.envs.arena import (
     add_velocity_drive,
     draw_arena,
     draw_disk,
+    edge_shapes,
+    floor_shape,
     track_space,
 )
+from ilcourse.envs.shapes import Shape, pose
 from ilcourse.utils import check_finite_array
 
 
@@ -316,6 +319,34 @@ class SteerEnv(gym.Env):
         img, x, y = draw_arena(self)
         draw_disk(img, x, y, self.agent.position, self.agent_radius, (220, 60, 60))
         return img
+
+    # ------------------------------------------------------------------ what the package asks a task
+    def make_expert(self, side: str = "left", seed: int = 0,
+                    split_distance: float | None = None) -> SteerExpert:
+        """The scripted expert of this task (``SteerExpert``; ``ilcourse.experts.expert_for``)."""
+        return SteerExpert(self, side=side, seed=seed, split_distance=split_distance)
+
+    def replay_shapes(self, obs) -> list[Shape]:
+        """Steer seen from above, for a replay: the agent, the goal, the obstacle, the floor and the
+        arena's edges, at each row of the observations ``obs`` (F, obs_dim) (``OBS_LAYOUT``)."""
+        L = self.OBS_LAYOUT
+        obs = np.asarray(obs, dtype=np.float64)
+        h = 0.4 * self.agent_radius
+
+        def at(xy, z):
+            return np.array([pose((x, y, z)) for x, y in xy])
+
+        shapes = [
+            floor_shape(self, h),
+            Shape("agent", "cylinder", (float(self.agent_radius), h), (0.85, 0.25, 0.25, 1.0),
+                  at(obs[:, L["agent_xy"]], h)),
+            Shape("goal", "cylinder", (float(self.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
+                  at(obs[:1, L["goal_xy"]], h / 8)),
+        ]
+        if obs[0, L["obstacle_flag"]][0] > 0.5:
+            shapes.append(Shape("obstacle", "cylinder", (float(self.obstacle_radius), h),
+                                (0.3, 0.3, 0.3, 1.0), at(obs[:1, L["obstacle_xy"]], h)))
+        return shapes + edge_shapes(self, h)
 
 
 class SteerExpert:

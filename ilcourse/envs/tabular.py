@@ -153,6 +153,21 @@ class TabularMDP(gym.Env):
         truncated = self.t >= self.horizon
         return self.state, -float(c), False, truncated, {"is_success": bool(self.success[self.state])}
 
+    # ------------------------------------------------------------------ what the package asks a task
+    def make_expert(self, horizon: int | None = None) -> TabularPolicy:
+        """The expert of this task: the optimal policy by dynamic programming
+        (``ilcourse.envs.dp.optimal_expert``; ``ilcourse.experts.expert_for``)."""
+        from ilcourse.envs.dp import optimal_expert  # dp imports this module: a local import
+
+        return optimal_expert(self, horizon=horizon)
+
+    def replay_shapes(self, obs):
+        """A tabular MDP has no replay geometry: its observation is a state index, not a position."""
+        raise TypeError(
+            "env must be a task whose bodies have positions to replay, got a TabularMDP, whose "
+            "states are indices: plot its state distribution instead (ilcourse.viz.plots)"
+        )
+
 
 # ---------------------------------------------------------------------------------------------
 # The chains

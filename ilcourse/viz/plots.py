@@ -11,6 +11,7 @@ style (``style()``). Nothing here needs a display: it works under the Agg backen
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from contextlib import contextmanager
 
@@ -23,8 +24,10 @@ from scipy import stats
 from scipy.ndimage import gaussian_filter
 
 from ilcourse import theory
+from ilcourse.envs.shapes import Shape
 from ilcourse.stats import distribution_distance, per_step_distance
 from ilcourse.utils import check_finite_array
+from ilcourse.viz.scene import normalise, pad
 
 __all__ = [
     "COLORS",
@@ -35,6 +38,7 @@ __all__ = [
     "learning_curves",
     "cost_vs_bound",
     "demonstration_paths",
+    "replay_page",
     "distribution_distance",
     "per_step_distance",
 ]
@@ -542,3 +546,104 @@ def demonstration_paths(trajectories, obs_layout: dict, *, ax=None, title: str =
         ax.set(aspect="equal", title=title)
         ax.legend(handles=handles, loc="lower left")
         return ax
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. A replay seen from above: the shapes of ilcourse.viz.scene, animated (replay's fallback)
+# ---------------------------------------------------------------------------------------------
+
+
+def _footprint(shape: Shape, T: np.ndarray):
+    """The shape seen from above, as a matplotlib patch (top-down projection onto z = 0)."""
+    from matplotlib.patches import Circle, Patch, Polygon
+
+    kw = dict(facecolor=shape.rgba[:3], alpha=shape.rgba[3], edgecolor="none")
+    p, R = T[:3, 3], T[:3, :3]
+    if shape.kind == "sphere":
+        return [Circle((p[0], p[1]), shape.size[0], **kw)]
+    if shape.kind == "box":
+        hx, hy, _ = shape.size
+        corners = [
+            (p + R @ [sx * hx, sy * hy, 0])[:2] for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+        ]
+        return [Polygon(corners, closed=True, **kw)]
+    r, half = shape.size
+    axis = R[:, 2]
+    if abs(axis[2]) > 0.9:  # standing up: a disk
+        return [Circle((p[0], p[1]), r, **kw)]
+    a, b = (p + half * axis)[:2], (p - half * axis)[:2]
+    d = (a - b) / max(np.linalg.norm(a - b), 1e-12)
+    n = np.array([-d[1], d[0]]) * r
+    patches: list[Patch] = [Polygon([a + n, b + n, b - n, a - n], closed=True, **kw)]
+    if shape.kind == "capsule":
+        patches += [Circle((a[0], a[1]), r, **kw), Circle((b[0], b[1]), r, **kw)]
+    return patches
+
+
+_ICONS = {
+    "fa-minus": "&minus;",
+    "fa-plus": "+",
+    "fa-fast-backward": "|&#9664;&#9664;",
+    "fa-step-backward": "|&#9664;",
+    "fa-play fa-flip-horizontal": "&#9664;",
+    "fa-pause": "||",
+    "fa-play": "&#9654;",
+    "fa-step-forward": "&#9654;|",
+    "fa-fast-forward": "&#9654;&#9654;|",
+}
+
+
+def replay_page(shapes: list[Shape], n_frames: int, fps: float, max_frames: int = 50) -> str:
+    """A replay's scene seen from above (``shapes`` named by role, ``ilcourse.viz.scene.roles``),
+    animated with FuncAnimation and saved as one self-contained JS-HTML page.
+
+    What ``ilcourse.viz.replay.replay(..., backend="matplotlib")`` shows, and its fallback when
+    meshcat is missing. At most ``max_frames`` frames (every k-th), which keeps the page small.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.animation import FuncAnimation
+
+    stride = max(1, int(np.ceil(n_frames / max_frames)))  # few frames keep the page small
+    frames = list(range(0, n_frames, stride))
+    order = sorted(shapes, key=lambda s: s.poses[0, 2, 3])  # low things first (the floor)
+    T_view = np.linalg.inv(normalise(shapes))
+    centre, radius = T_view[:2, 3], T_view[0, 0]
+
+    fig, ax = plt.subplots(figsize=(4, 4), dpi=72)
+    ax.set_xlim(centre[0] - radius, centre[0] + radius)
+    ax.set_ylim(centre[1] - radius, centre[1] + radius)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.locator_params(nbins=4)  # few tick labels: text is most of the drawing time
+    still = [s for s in order if len(s.poses) == 1]
+    moving = [(i, s, pad(s.poses, n_frames)) for i, s in enumerate(order) if len(s.poses) > 1]
+    for s in still:  # drawn once; z-order keeps low things below
+        for patch in _footprint(s, s.poses[0]):
+            patch.set_zorder(order.index(s))
+            ax.add_patch(patch)
+    drawn: list = []  # the moving shapes' patches of the frame on screen
+
+    def draw(f):
+        while drawn:
+            drawn.pop().remove()
+        for i, s, poses in moving:
+            for patch in _footprint(s, poses[f]):
+                patch.set_zorder(i)
+                drawn.append(ax.add_patch(patch))
+        ax.set_title(f"frame {f}   (learner solid, expert ghost)", fontsize=9)
+
+    anim = FuncAnimation(fig, draw, frames=frames, interval=1000 * stride / fps)
+    body = anim.to_jshtml(default_mode="loop")
+    plt.close(fig)
+    # to_jshtml links its button icons from a CDN: drop the link, use plain text symbols, so
+    # the page fetches nothing from the network.
+    body = re.sub(r"<link[^>]*font-awesome[^>]*>", "", body)
+    for icon, text in _ICONS.items():
+        body = body.replace(f'<i class="fa {icon}"></i>', text)
+    return (
+        '<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>ilcourse replay</title>'
+        f"</head><body>\n{body}\n</body></html>\n"
+    )

@@ -1,16 +1,9 @@
-"""3D replays (ilcourse.viz.meshcat): MuJoCo geoms -> shapes, the offline page, the fallback,
-and the live viewer's server (loopback only, free ports, gone at exit)."""
+"""3D replays (ilcourse.viz.replay, .scene; ilcourse.envs.shapes): MuJoCo geoms -> shapes, each
+task's own shapes, the offline page and the matplotlib fallback (ilcourse.viz.plots.replay_page)."""
 
 import base64
 import html
-import os
 import re
-import socket
-import subprocess
-import sys
-import textwrap
-import time
-import urllib.request
 
 import mujoco
 import numpy as np
@@ -20,7 +13,11 @@ import umsgpack
 from ilcourse.data import Trajectory
 from ilcourse.envs.pushbox import PushBoxEnv
 from ilcourse.envs.reacher import OBS_LAYOUT, ReacherEnv
-from ilcourse.viz import meshcat as mc
+from ilcourse.envs.shapes import Shape, mujoco_shapes
+from ilcourse.envs.steer import SteerEnv
+from ilcourse.envs.tabular import gridworld
+from ilcourse.viz import replay as rp
+from ilcourse.viz.scene import GHOST_RGBA
 
 TINY_MJCF = """
 <mujoco>
@@ -68,7 +65,7 @@ def reacher_pair():
 
 def test_mujoco_shapes_sizes_kinds_and_poses():
     model = mujoco.MjModel.from_xml_string(TINY_MJCF)
-    shapes = {s.name: s for s in mc.mujoco_shapes(model, [[0.0], [np.pi / 2]])}
+    shapes = {s.name: s for s in mujoco_shapes(model, [[0.0], [np.pi / 2]])}
     assert sorted(shapes) == ["floor", "link", "post", "tip"]  # alpha 0 is not drawn
     floor, link, tip, post = (shapes[n] for n in ("floor", "link", "tip", "post"))
     # The plane is a thin slab whose top face is z = 0; world geoms are drawn once.
@@ -90,12 +87,12 @@ def test_mujoco_shapes_sizes_kinds_and_poses():
 def test_mujoco_shapes_rejects_wrong_qpos_shape():
     model = mujoco.MjModel.from_xml_string(TINY_MJCF)
     with pytest.raises(ValueError, match=r"qpos_seq must have shape \(F, 1\), got \(3, 2\)"):
-        mc.mujoco_shapes(model, np.zeros((3, 2)))
+        mujoco_shapes(model, np.zeros((3, 2)))
 
 
 def test_cylinder_turned_from_threejs_y_onto_mujoco_z():
-    shape = mc.Shape("c", "capsule", (0.01, 0.05), (1, 1, 1, 1), np.eye(4)[None])
-    (_, offset), (_, cap_a), (_, cap_b) = mc._geometry(shape)
+    shape = Shape("c", "capsule", (0.01, 0.05), (1, 1, 1, 1), np.eye(4)[None])
+    (_, offset), (_, cap_a), (_, cap_b) = rp._geometry(shape)
     np.testing.assert_allclose(offset[:3, :3] @ [0, 1, 0], [0, 0, 1], atol=1e-12)
     np.testing.assert_allclose([cap_a[2, 3], cap_b[2, 3]], [0.05, -0.05])
 
@@ -105,7 +102,7 @@ def test_cylinder_turned_from_threejs_y_onto_mujoco_z():
 
 def test_reacher_replay_animates_learner_and_ghost_expert(reacher_pair):
     env, learner, expert = reacher_pair
-    page = mc.replay(learner, env, expert=expert).page
+    page = rp.replay(learner, env, expert=expert).page
     clips = _clips(page)
     moving = ["link0", "link1", "fingertip", "target"]
     assert sorted(clips) == sorted(
@@ -124,9 +121,9 @@ def test_reacher_replay_animates_learner_and_ghost_expert(reacher_pair):
         if c["type"] == "set_object" and c["path"].startswith("/meshcat/")
     }
     ghost = materials["/meshcat/expert/link0/part0"]
-    assert ghost["transparent"] and ghost["opacity"] == pytest.approx(mc.GHOST_RGBA[3])
+    assert ghost["transparent"] and ghost["opacity"] == pytest.approx(GHOST_RGBA[3])
     solid = materials["/meshcat/learner/link0/part0"]
-    assert not solid["transparent"] and solid["color"] == mc._hex((0.0, 0.4, 0.6))
+    assert not solid["transparent"] and solid["color"] == rp._hex((0.0, 0.4, 0.6))
     # Scenery (floor, walls) is drawn once, not once per trajectory.
     assert "/meshcat/scene/ground/part0" in materials
     assert not any(p.startswith("/meshcat/expert/ground") for p in materials)
@@ -134,7 +131,7 @@ def test_reacher_replay_animates_learner_and_ghost_expert(reacher_pair):
 
 def test_page_is_self_contained_and_fetches_nothing_from_the_network(reacher_pair):
     env, learner, _ = reacher_pair
-    page = mc.replay(learner.obs, env).page
+    page = rp.replay(learner.obs, env).page
     assert "MeshCat.Viewer" in page and len(page) > 800_000  # meshcat's JS is inlined
     assert not re.search(r"<(script|link|img|iframe)[^>]*(src|href)=", page)
     urls = set(re.findall(r"https?://[^\s\"')]+", page))
@@ -144,7 +141,7 @@ def test_page_is_self_contained_and_fetches_nothing_from_the_network(reacher_pai
 def test_replay_displays_inline_as_escaped_srcdoc_and_exports(reacher_pair, tmp_path):
     env, learner, expert = reacher_pair
     path = tmp_path / "sub" / "reacher.html"
-    result = mc.replay(learner, env, expert=expert, html_path=path)
+    result = rp.replay(learner, env, expert=expert, html_path=path)
     from IPython.display import HTML
 
     assert isinstance(result, HTML)
@@ -158,7 +155,7 @@ def test_replay_displays_inline_as_escaped_srcdoc_and_exports(reacher_pair, tmp_
 
 def test_matplotlib_fallback_is_a_top_down_jshtml_animation(reacher_pair):
     env, learner, expert = reacher_pair
-    page = mc.replay(learner, env, expert=expert, backend="matplotlib").page
+    page = rp.replay(learner, env, expert=expert, backend="matplotlib").page
     assert "new Array(21)" in page and page.count("data:image/png") == 21
     assert not re.search(r"https?://", page)  # to_jshtml's CDN icon font is removed
     assert "fa fa-" not in page and "&#9654;" in page
@@ -169,7 +166,7 @@ def test_pushbox_replay_reads_positions_from_the_observation():
     obs, _ = env.reset(seed=1)
     obs_seq = [obs] + [env.step(np.array([1.0, 0.0]))[0] for _ in range(5)]
     obs_seq = np.array(obs_seq, dtype=np.float64)
-    shapes = {s.name: s for s in mc.pushbox_shapes(env, obs_seq)}
+    shapes = {s.name: s for s in env.replay_shapes(obs_seq)}
     L = PushBoxEnv.OBS_LAYOUT
     np.testing.assert_allclose(shapes["agent"].poses[:, :2, 3], obs_seq[:, L["agent_xy"]])
     np.testing.assert_allclose(shapes["box"].poses[:, :2, 3], obs_seq[:, L["box_xy"]])
@@ -179,7 +176,7 @@ def test_pushbox_replay_reads_positions_from_the_observation():
     assert shapes["goal"].size[0] == env.goal_tolerance
     assert shapes["obstacle"].size[0] == env.obstacle_radius
     assert "blocked_wall" in shapes and {"edge0", "edge3"} <= set(shapes)
-    page = mc.replay(obs_seq, env, expert=obs_seq).page
+    page = rp.replay(obs_seq, env, expert=obs_seq).page
     assert "/meshcat/expert/box" in _clips(page)
 
 
@@ -190,100 +187,33 @@ def test_replay_errors_name_the_argument(reacher_pair):
         match=r"learner must be a Trajectory or an obs array of shape "
         r"\(T\+1, 10\), got shape \(21, 3\)",
     ):
-        mc.replay(learner.obs[:, :3], env)
+        rp.replay(learner.obs[:, :3], env)
     with pytest.raises(ValueError, match=r"expert must be .* got shape \(10,\)"):
-        mc.replay(learner, env, expert=learner.obs[0])
+        rp.replay(learner, env, expert=learner.obs[0])
     with pytest.raises(ValueError, match="backend must be 'meshcat' or 'matplotlib', got 'vtk'"):
-        mc.replay(learner, env, backend="vtk")
+        rp.replay(learner, env, backend="vtk")
     with pytest.raises(ValueError, match=r"learner_color must be 3 or 4 numbers in \[0, 1\]"):
-        mc.replay(learner, env, learner_color=(255, 0, 255))
-    with pytest.raises(TypeError, match="env must be a PushBoxEnv or a ReacherEnv .*got builtins.dict"):
-        mc.replay(learner, {})
+        rp.replay(learner, env, learner_color=(255, 0, 255))
+    with pytest.raises(TypeError, match=r"env must be an ilcourse task that draws itself .*builtins\.dict"):
+        rp.replay(learner, {})
+    with pytest.raises(TypeError, match="env must be a task whose bodies have positions .*got a TabularMDP"):
+        rp.replay(np.zeros((3, 1)), gridworld())
 
 
-# ------------------------------------------------------------------ the live viewer
+def test_steer_replay_reads_positions_from_the_observation_and_draws_the_obstacle_once():
+    env = SteerEnv(obstacle=True)
+    obs, _ = env.reset(seed=2)
+    obs_seq = np.array([obs] + [env.step(np.array([0.5, 0.5]))[0] for _ in range(4)], dtype=np.float64)
+    shapes = {s.name: s for s in env.replay_shapes(obs_seq)}
+    L = SteerEnv.OBS_LAYOUT
+    np.testing.assert_allclose(shapes["agent"].poses[:, :2, 3], obs_seq[:, L["agent_xy"]])
+    np.testing.assert_allclose(shapes["goal"].poses[:, :2, 3], obs_seq[:1, L["goal_xy"]])
+    assert shapes["obstacle"].poses.shape == (1, 4, 4) and shapes["obstacle"].size[0] == env.obstacle_radius
+    assert shapes["floor"].shared and {f"edge{i}" for i in range(4)} <= set(shapes)
+    open_env = SteerEnv()
+    open_obs, _ = open_env.reset(seed=2)
+    assert "obstacle" not in {s.name for s in open_env.replay_shapes(open_obs[None])}
+    # A Gymnasium id works as the env, and the page animates the agent of both roles.
+    clips = _clips(rp.replay(obs_seq, "ilcourse/Steer-v0", expert=obs_seq[::-1]).page)
+    assert {"/meshcat/learner/agent", "/meshcat/expert/agent"} <= set(clips)
 
-psutil = pytest.importorskip("psutil")
-
-
-def _listening(pid: int) -> list:
-    return [
-        c.laddr
-        for c in psutil.Process(pid).net_connections("inet")
-        if c.status == psutil.CONN_LISTEN
-    ]
-
-
-@pytest.fixture
-def fresh_viewer():
-    mc.close_viewer()
-    yield
-    mc.close_viewer()
-
-
-@pytest.mark.integration  # starts a meshcat server
-def test_live_viewer_listens_on_loopback_only_and_is_reused(fresh_viewer, reacher_pair):
-    vis = mc.get_viewer()
-    assert mc.get_viewer() is vis
-    proc = mc._viewer[0]
-    addrs = _listening(proc.pid)
-    assert len(addrs) == 2  # the web server and the ZeroMQ socket
-    assert all(a.ip == "127.0.0.1" for a in addrs), addrs
-    # This process (the kernel) only connects: it listens on no address beyond loopback.
-    assert [a for a in _listening(os.getpid()) if a.ip != "127.0.0.1"] == []
-    ports = sorted(a.port for a in addrs)
-    assert ports == sorted(
-        [int(vis.url().split(":")[2].split("/")[0]), int(vis.window.zmq_url.rsplit(":", 1)[1])]
-    )
-    with urllib.request.urlopen(vis.url(), timeout=5) as r:
-        assert r.status == 200 and b"MeshCat" in r.read()
-    env, learner, expert = reacher_pair
-    mc.replay(learner, env, expert=expert, live=True)  # drawn through the live server too
-    assert "<html" in vis.static_html()
-    mc.close_viewer()
-    proc.wait(timeout=5)
-    assert not psutil.pid_exists(proc.pid) or psutil.Process(proc.pid).status() == "zombie"
-
-
-@pytest.mark.integration  # starts a meshcat server
-def test_live_viewer_starts_when_meshcat_default_ports_are_taken(fresh_viewer):
-    taken = []
-    for port in (7000, 6000):
-        s = socket.socket()
-        try:
-            s.bind(("127.0.0.1", port))
-            s.listen()
-            taken.append(s)
-        except OSError:  # already taken by someone else: even better
-            s.close()
-    try:
-        vis = mc.get_viewer()
-        with urllib.request.urlopen(vis.url(), timeout=5) as r:
-            assert r.status == 200
-        assert ":7000/" not in vis.url() and not vis.window.zmq_url.endswith(":6000")
-    finally:
-        for s in taken:
-            s.close()
-
-
-@pytest.mark.integration  # starts Python and a meshcat server
-@pytest.mark.parametrize("how", ["exit", "killed"])
-def test_no_server_left_behind_when_python_ends(how):
-    script = textwrap.dedent(f"""
-        import os, signal
-        from ilcourse.viz import meshcat as mc
-        mc.get_viewer()
-        print(mc._viewer[0].pid, flush=True)
-        if {how == "killed"!r}:
-            os.kill(os.getpid(), signal.SIGKILL)  # no atexit: the server must notice alone
-    """)
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
-    child = int(out.stdout.split()[-1])
-    deadline = time.time() + 10
-    while time.time() < deadline:
-        if not psutil.pid_exists(child) or psutil.Process(child).status() == "zombie":
-            break
-        time.sleep(0.2)
-    else:
-        psutil.Process(child).kill()
-        pytest.fail(f"meshcat server {child} still running after its kernel ended ({how})")
