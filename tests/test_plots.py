@@ -12,6 +12,7 @@ from matplotlib.collections import PolyCollection, QuadMesh  # noqa: E402
 from matplotlib.contour import ContourSet  # noqa: E402
 
 from ilcourse.data import Trajectory  # noqa: E402
+from ilcourse.evaluation import mean_ci  # noqa: E402
 from ilcourse.stats import distribution_distance, median_bandwidth, per_step_distance  # noqa: E402,E501
 from ilcourse.viz import plots  # noqa: E402
 
@@ -177,6 +178,24 @@ def test_learning_curves_ci95_uses_student_t_and_one_seed_has_no_band():
     assert len(ax.collections) == 1  # the single seed is drawn without a band
     assert legend_texts(ax) == ["BC (mean ± 95% CI, 3 seeds)", "HG-DAgger (1 seed)"]
     assert ax.lines[1].get_color() == plots.COLORS["hg_dagger"]
+
+
+def test_learning_curves_bounded_band_stays_inside_the_rates_range():
+    x = np.arange(2)
+    rates = np.array([[0.90, 0.5], [1.0, 0.6], [0.96, 0.7]])  # success rates near 1 at x = 0
+    plain = plots.learning_curves(x, {"BC": rates}).collections[0].get_paths()[0].vertices[:, 1]
+    assert plain.max() > 1.0  # the t band runs past a rate's range
+    plt.close("all")
+    ax = plots.learning_curves(x, {"BC": rates}, bounds=(0, 1))
+    top = ax.collections[0].get_paths()[0].vertices[:, 1]
+    assert 0.0 <= top.min() and top.max() < 1.0
+    expected = mean_ci(rates[:, 0], bounds=(0, 1))  # the band is the interval at each x
+    assert top.max() == pytest.approx(expected.high)
+    plt.close("all")
+    # rates all at 0 (no seed succeeds yet): no width, not the exact bound of 3 single episodes
+    ax = plots.learning_curves(x, {"BC": np.array([[0.0, 0.5], [0.0, 0.6], [0.0, 0.7]])}, bounds=(0, 1))
+    band = ax.collections[0].get_paths()[0].vertices
+    assert np.allclose(band[np.isclose(band[:, 0], 0.0), 1], 0.0)
 
 
 def test_learning_curves_rejects_bad_inputs():

@@ -25,6 +25,7 @@ from scipy.ndimage import gaussian_filter
 
 from ilcourse import theory
 from ilcourse.envs.shapes import Shape
+from ilcourse.evaluation import mean_ci
 from ilcourse.stats import distribution_distance, per_step_distance
 from ilcourse.utils import check_finite_array
 from ilcourse.viz.scene import normalise, pad
@@ -364,6 +365,7 @@ def learning_curves(
     baseline: float | None = None,
     baseline_label: str = "baseline",
     band: str = "ci95",
+    bounds: tuple[float, float] | None = None,
     xlabel: str = "iteration",
     ylabel: str = "return",
     title: str = "Learning curves",
@@ -379,6 +381,10 @@ def learning_curves(
         band: ``'ci95'``: mean +- t_{0.975, n-1} * std / sqrt(n), a 95% confidence interval
             for the mean (Student t); ``'std'``: mean +- one standard deviation over seeds.
             The legend says which.
+        bounds: ``(lo, hi)`` when the values are known to lie in that range (success rates:
+            ``(0, 1)``): the ci95 band is then ``evaluation.mean_ci(..., bounds=bounds)`` at each x,
+            formed on the logit scale, so it stays inside the range (a plain t band of rates near 1
+            runs past 1).
     """
     x = _vector("x", x)
     if not isinstance(ys_by_method, dict) or not ys_by_method:
@@ -400,11 +406,25 @@ def learning_curves(
                 ax.plot(x, mean, color=color, label=f"{method} (1 seed)")
                 continue
             spread = ys.std(axis=0, ddof=1)
+            low, high = mean - spread, mean + spread
             if band == "ci95":
                 spread = stats.t.ppf(0.975, n_seeds - 1) * spread / np.sqrt(n_seeds)
+                low, high = mean - spread, mean + spread
+            if band == "ci95" and bounds is not None:
+                lo, hi = bounds
+                for k in range(ys.shape[1]):
+                    column = ys[:, k]
+                    if np.all((column == lo) | (column == hi)):
+                        # every seed's rate on a bound (all 0 after round 1, say): these are rates, not
+                        # 0/1 outcomes, so no exact bound applies; the t band (zero width when they
+                        # agree) is kept, within the range the mean cannot leave
+                        low[k], high[k] = max(low[k], lo), min(high[k], hi)
+                    else:
+                        ci = mean_ci(column, bounds=bounds)
+                        low[k], high[k] = ci.low, ci.high
             band_name = "95% CI" if band == "ci95" else "std"
             ax.plot(x, mean, color=color, label=f"{method} (mean ± {band_name}, {n_seeds} seeds)")
-            ax.fill_between(x, mean - spread, mean + spread, color=color, alpha=0.2, linewidth=0)
+            ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
         for value, name, ls in ((expert, "expert", "--"), (baseline, baseline_label, ":")):
             if value is not None:
                 ax.axhline(float(value), color=COLORS["expert" if name == "expert" else "bound"],
