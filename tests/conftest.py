@@ -81,3 +81,20 @@ def pytest_terminal_summary(terminalreporter):
         # xdist the notebooks share the cores with each other and with the tests).
         terminalreporter.write_line(f"{sum(totals.values()):8.2f}s  the course: {len(totals)} notebooks, "
                                     f"{sum(totals.values()) / 60:.1f} minutes summed")
+
+
+@pytest.fixture(scope="module")
+def reacher_pair():
+    """A short Reacher episode twice (test_replay, test_live): the 'expert' holds still, the learner swings."""
+    import numpy as np
+
+    from ilcourse.data import Trajectory
+    from ilcourse.envs.reacher import ReacherEnv
+
+    env = ReacherEnv(horizon=20)
+    obs0, _ = env.reset(seed=3)
+    expert = Trajectory(np.repeat(obs0[None], 21, axis=0), np.zeros((20, 2)))
+    learner_obs = [obs0]
+    for _ in range(20):
+        learner_obs.append(env.step(np.array([1.0, -0.5]))[0])
+    return env, Trajectory(np.array(learner_obs), np.zeros((20, 2))), expert

@@ -9,26 +9,10 @@ import textwrap
 import time
 import urllib.request
 
-import numpy as np
 import pytest
 
-from ilcourse.data import Trajectory
-from ilcourse.envs.reacher import ReacherEnv
 from ilcourse.viz import live
 from ilcourse.viz.replay import replay
-
-
-@pytest.fixture(scope="module")
-def reacher_pair():
-    """A short Reacher episode twice: the 'expert' holds still, the 'learner' swings."""
-    env = ReacherEnv(horizon=20)
-    obs0, _ = env.reset(seed=3)
-    expert = Trajectory(np.repeat(obs0[None], 21, axis=0), np.zeros((20, 2)))
-    learner_obs = [obs0]
-    for _ in range(20):
-        learner_obs.append(env.step(np.array([1.0, -0.5]))[0])
-    return env, Trajectory(np.array(learner_obs), np.zeros((20, 2))), expert
-
 
 # ------------------------------------------------------------------ the live viewer
 

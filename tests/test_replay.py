@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 import umsgpack
 
-from ilcourse.data import Trajectory
 from ilcourse.envs.pushbox import PushBoxEnv
-from ilcourse.envs.reacher import OBS_LAYOUT, ReacherEnv
+from ilcourse.envs.reacher import OBS_LAYOUT
 from ilcourse.envs.shapes import Shape, mujoco_shapes
 from ilcourse.envs.steer import SteerEnv
 from ilcourse.envs.tabular import gridworld
@@ -46,18 +45,6 @@ def _clips(page: str) -> dict:
     return {
         a["path"]: {t["name"]: t["keys"] for t in a["clip"]["tracks"]} for a in anim["animations"]
     }
-
-
-@pytest.fixture(scope="module")
-def reacher_pair():
-    """A short Reacher episode twice: the 'expert' holds still, the 'learner' swings."""
-    env = ReacherEnv(horizon=20)
-    obs0, _ = env.reset(seed=3)
-    expert = Trajectory(np.repeat(obs0[None], 21, axis=0), np.zeros((20, 2)))
-    learner_obs = [obs0]
-    for _ in range(20):
-        learner_obs.append(env.step(np.array([1.0, -0.5]))[0])
-    return env, Trajectory(np.array(learner_obs), np.zeros((20, 2))), expert
 
 
 # ------------------------------------------------------------------ MuJoCo geoms -> shapes
