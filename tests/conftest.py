@@ -85,7 +85,7 @@ def pytest_terminal_summary(terminalreporter):
 
 @pytest.fixture(scope="module")
 def reacher_pair():
-    """A short Reacher episode twice (test_replay, test_live): the 'expert' holds still, the learner swings."""
+    """A short Reacher episode twice (test_replay, test_live): the expert holds still, the learner swings."""
     import numpy as np
 
     from ilcourse.data import Trajectory
