@@ -14,7 +14,24 @@ evaluation episodes 10,000-10,099, and DAgger - BC is the paired crossed interva
     OMP_NUM_THREADS=1 python benchmarks/bench_dagger_bc_best.py            # ~15 CPU minutes
     OMP_NUM_THREADS=1 python benchmarks/bench_dagger_bc_best.py --smoke    # the code path, seconds
 
-Results: see benchmarks/README.md (04's row), printed by this script.
+Results (2026-12-24, one thread on a loaded machine; 54 CPU s for DAgger's 5 seeds, 965 for BC to 80,000
+steps)::
+
+    BC at 10,000 steps, selection episodes: 0.444 [0.355, 0.537]
+    BC at 20,000 steps, selection episodes: 0.506 [0.416, 0.595]
+    BC at 40,000 steps, selection episodes: 0.504 [0.358, 0.650]
+    BC at 80,000 steps, selection episodes: 0.530 [0.373, 0.682]
+    chosen on the selection episodes: 80,000 steps
+    evaluation episodes 10000-10099:
+      DAgger                         0.906 [0.833, 0.949]
+      BC at its best (80,000 steps)   0.520 [0.352, 0.684]
+      BC at the notebook's 10,000 steps 0.462 [0.387, 0.539]
+      DAgger - BC at its best        0.386 [0.180, 0.592]
+      DAgger - BC at the notebook's  0.444 [0.368, 0.520]
+
+BC's selection success plateaus near 0.5 from 20,000 steps on; at its best it gains about 0.06 over the
+notebook's budget, and DAgger still beats it, by more than 0.18 (the notebook asserts 0.3 against the
+10,000-step BC). The DAgger and 10,000-step rows equal notebook 04's printed ones.
 """
 
 from __future__ import annotations
