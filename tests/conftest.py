@@ -78,9 +78,12 @@ def pytest_terminal_summary(terminalreporter):
         for path, seconds in sorted(totals.items(), key=lambda kv: -kv[1])[:15]:
             terminalreporter.write_line(f"{seconds:8.2f}s  {path}")
         # The course's total: what a student running every notebook once waits, summed (under
-        # xdist the notebooks share the cores with each other and with the tests).
-        terminalreporter.write_line(f"{sum(totals.values()):8.2f}s  the course: {len(totals)} notebooks, "
-                                    f"{sum(totals.values()) / 60:.1f} minutes summed")
+        # xdist the notebooks share the cores with each other and with the tests); test fixtures
+        # are not lessons.
+        course = {path: s for path, s in totals.items() if path.startswith("notebooks/")}
+        if course:
+            terminalreporter.write_line(f"{sum(course.values()):8.2f}s  the course: {len(course)} notebooks, "
+                                        f"{sum(course.values()) / 60:.1f} minutes summed")
 
 
 @pytest.fixture(scope="module")
