@@ -442,7 +442,9 @@ def mean_ci(values, *, level: float = 0.95, bounds: tuple[float, float] | None =
     ``bounds=(0, 1)``). The interval is then formed on the logit scale of (x - lo) / (hi - lo), as
     for a success rate, so it stays inside the bounds: a plain t interval of rates near 1 runs past
     1 (0.97 +- 0.05). Values outside the bounds are an error, never clipped. Values all on the
-    bounds are read as 0/1 outcomes (Clopper-Pearson at 0 or 1, as above). Coverage, simulated in
+    bounds (every seed's rate at 0 or 1) have no logit: the plain t interval is kept, within the
+    bounds (zero width when they agree); these are rates, not 0/1 outcomes, so no exact bound
+    applies; for one, pass the outcomes themselves without ``bounds``. Coverage, simulated in
     ``tests/test_evaluation.py`` (crossed model on the logit scale, 3 and 5 seeds): >= 93 % except
     where a large seed effect meets a rate near 1 (seeds' rates skewed from ~0.7 to ~0.99), where
     it is ~92 % against the plain t interval's ~88 %; with so few seeds no symmetric-scale method
@@ -456,10 +458,12 @@ def mean_ci(values, *, level: float = 0.95, bounds: tuple[float, float] | None =
     if x.min() < lo or x.max() > hi:
         raise ValueError(f"values must lie inside bounds [{lo}, {hi}], got values from {x.min()} to "
                          f"{x.max()}")
-    # Inside the bounds, at least one value off them means a mean strictly inside: the logit of
-    # the scaled mean exists. All on the bounds (0/1 outcomes) is the success-rate case.
     u = (x - lo) / (hi - lo)
-    ci = _t_interval(u, level, proportion=True)
+    if np.all((u == 0) | (u == 1)):
+        plain = _t_interval(u, level, proportion=False)
+        ci = Interval(plain.estimate, max(plain.low, 0.0), min(plain.high, 1.0), plain.level)
+    else:  # at least one value strictly inside, so the scaled mean is too: its logit exists
+        ci = _t_interval(u, level, proportion=True)
     scale = hi - lo
     return Interval(lo + scale * ci.estimate, lo + scale * ci.low, lo + scale * ci.high, ci.level)
 

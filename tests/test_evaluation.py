@@ -350,9 +350,13 @@ def test_bounded_interval_scales_reads_outcomes_and_rejects_values_outside():
     # the same rates on a percent scale give the same interval, scaled
     pct = mean_ci(100 * rates, bounds=(0, 100))
     assert (pct.low, pct.high) == pytest.approx((100 * ci.low, 100 * ci.high))
-    # 0/1 outcomes with bounds: the success-rate interval, Clopper-Pearson at 1
-    ones = np.ones((5, 100))
-    assert mean_ci(ones, bounds=(0, 1)) == mean_ci(ones)
+    # rates all on a bound: no logit; the t interval within the bounds (zero width when they agree),
+    # not the exact bound of as many single outcomes (these are rates: pass outcomes without bounds)
+    at_one = mean_ci(np.ones(5), bounds=(0, 1))
+    assert (at_one.estimate, at_one.low, at_one.high) == (1.0, 1.0, 1.0)
+    assert mean_ci(np.ones((5, 100))).low < 1.0  # the outcomes themselves keep Clopper-Pearson
+    mixed = mean_ci(np.array([0.0, 1.0, 1.0, 1.0, 1.0]), bounds=(0, 1))
+    assert mixed.high == 1.0 and 0.0 <= mixed.low < mixed.estimate == 0.8
     for bad, exc, words in [((0.0, 0.9), ValueError, ["bounds [0.0, 0.9]", "1.0"]),
                             ((1, 0), ValueError, ["lo < hi", "(1, 0)"]),
                             (0.5, TypeError, ["bounds", "pair", "0.5"]),

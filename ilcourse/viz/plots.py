@@ -411,17 +411,8 @@ def learning_curves(
                 spread = stats.t.ppf(0.975, n_seeds - 1) * spread / np.sqrt(n_seeds)
                 low, high = mean - spread, mean + spread
             if band == "ci95" and bounds is not None:
-                lo, hi = bounds
-                for k in range(ys.shape[1]):
-                    column = ys[:, k]
-                    if np.all((column == lo) | (column == hi)):
-                        # every seed's rate on a bound (all 0 after round 1, say): these are rates, not
-                        # 0/1 outcomes, so no exact bound applies; the t band (zero width when they
-                        # agree) is kept, within the range the mean cannot leave
-                        low[k], high[k] = max(low[k], lo), min(high[k], hi)
-                    else:
-                        ci = mean_ci(column, bounds=bounds)
-                        low[k], high[k] = ci.low, ci.high
+                intervals = [mean_ci(ys[:, k], bounds=bounds) for k in range(ys.shape[1])]
+                low, high = np.array([c.low for c in intervals]), np.array([c.high for c in intervals])
             band_name = "95% CI" if band == "ci95" else "std"
             ax.plot(x, mean, color=color, label=f"{method} (mean ± {band_name}, {n_seeds} seeds)")
             ax.fill_between(x, low, high, color=color, alpha=0.2, linewidth=0)
