@@ -14,7 +14,7 @@ import weakref
 import numpy as np
 import pymunk
 
-from ilcourse.envs.shapes import Shape, pose, wall
+from ilcourse.envs.shapes import Shape, pose, rotation_z, wall
 
 SIDES = ("left", "right")
 
@@ -130,6 +130,25 @@ def floor_shape(env, h: float) -> Shape:
     x0, y0, x1, y1 = arena_extent(env)
     return Shape("floor", "box", ((x1 - x0) / 2, (y1 - y0) / 2, h / 4), (0.93, 0.93, 0.9, 1.0),
                  pose(((x0 + x1) / 2, (y0 + y1) / 2, -h / 4))[None], shared=True)
+
+
+def flat_poses(xy, z: float, angles=None) -> np.ndarray:
+    """One pose per row of ``xy`` (F, 2), at height ``z``, turned by ``angles`` (F,) about z."""
+    if angles is None:  # no turn: the identity, exactly (rotation_z(0) would carry a -0.0)
+        return np.array([pose((x, y, z)) for x, y in xy])
+    return np.array([pose((x, y, z), rotation_z(a)) for (x, y), a in zip(xy, angles)])
+
+
+def goal_and_obstacle_shapes(env, obs, h: float) -> list[Shape]:
+    """The goal marker (a flat disk of radius ``goal_tolerance``: inside it is success) and, when
+    the observations ``obs`` (F, obs_dim) flag one, the obstacle, both still, from the first row."""
+    L = env.OBS_LAYOUT
+    shapes = [Shape("goal", "cylinder", (float(env.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
+                    flat_poses(obs[:1, L["goal_xy"]], h / 8))]
+    if obs[0, L["obstacle_flag"]][0] > 0.5:
+        shapes.append(Shape("obstacle", "cylinder", (float(env.obstacle_radius), h), (0.3, 0.3, 0.3, 1.0),
+                            flat_poses(obs[:1, L["obstacle_xy"]], h)))
+    return shapes
 
 
 def edge_shapes(env, h: float) -> list[Shape]:

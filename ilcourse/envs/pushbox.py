@@ -77,10 +77,12 @@ from ilcourse.envs.arena import (
     draw_arena,
     draw_disk,
     edge_shapes,
+    flat_poses,
     floor_shape,
+    goal_and_obstacle_shapes,
     track_space,
 )
-from ilcourse.envs.shapes import Shape, pose, rotation_z, wall
+from ilcourse.envs.shapes import Shape, wall
 from ilcourse.utils import check_finite_array, check_number
 
 
@@ -463,35 +465,21 @@ class PushBoxEnv(gym.Env):
         agent_xy, box_xy, goal_xy = part("agent_xy"), part("box_xy"), part("goal_xy")
         cos_sin = part("box_rot")
         angle = np.arctan2(cos_sin[:, 1], cos_sin[:, 0])
-        has_obstacle = part("obstacle_flag")[0, 0] > 0.5
-        obstacle_xy = part("obstacle_xy")[:1]
 
         r_agent = float(self.agent_radius)
         half_box = float(np.mean(self.box_size)) / 2  # box_size is the side length
         h = 0.4 * r_agent  # thickness of the flat solids
 
-        def at(xy, z, angles=None):
-            return np.array(
-                [
-                    pose((x, y, z), rotation_z(0.0 if angles is None else angles[i]))
-                    for i, (x, y) in enumerate(xy)
-                ]
-            )
-
         shapes = [
             floor_shape(self, h),
-            Shape("agent", "cylinder", (r_agent, h), (0.85, 0.35, 0.1, 1.0), at(agent_xy, h)),
-            Shape("box", "box", (half_box, half_box, h), (0.45, 0.3, 0.15, 1.0), at(box_xy, h, angle)),
-            # The goal marker: a flat disk of radius goal_tolerance (box centre inside it = success).
-            Shape("goal", "cylinder", (float(self.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
-                  at(goal_xy[:1], h / 8)),
+            Shape("agent", "cylinder", (r_agent, h), (0.85, 0.35, 0.1, 1.0), flat_poses(agent_xy, h)),
+            Shape("box", "box", (half_box, half_box, h), (0.45, 0.3, 0.15, 1.0),
+                  flat_poses(box_xy, h, angle)),
+            *goal_and_obstacle_shapes(self, obs, h),
         ]
-        if has_obstacle:
-            shapes.append(Shape("obstacle", "cylinder", (float(self.obstacle_radius), h),
-                                (0.3, 0.3, 0.3, 1.0), at(obstacle_xy, h)))
-            if self.blocked_side is not None:
-                start, end = blocked_wall(obstacle_xy[0], goal_xy[0], self.blocked_side)
-                shapes.append(wall("blocked_wall", start, end, self.wall_radius, h, shared=False))
+        if part("obstacle_flag")[0, 0] > 0.5 and self.blocked_side is not None:
+            start, end = blocked_wall(part("obstacle_xy")[0], goal_xy[0], self.blocked_side)
+            shapes.append(wall("blocked_wall", start, end, self.wall_radius, h, shared=False))
         return shapes + edge_shapes(self, h)
 
 

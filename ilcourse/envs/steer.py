@@ -62,10 +62,12 @@ from ilcourse.envs.arena import (
     draw_arena,
     draw_disk,
     edge_shapes,
+    flat_poses,
     floor_shape,
+    goal_and_obstacle_shapes,
     track_space,
 )
-from ilcourse.envs.shapes import Shape, pose
+from ilcourse.envs.shapes import Shape
 from ilcourse.utils import check_finite_array
 
 
@@ -332,20 +334,12 @@ class SteerEnv(gym.Env):
         L = self.OBS_LAYOUT
         obs = np.asarray(obs, dtype=np.float64)
         h = 0.4 * self.agent_radius
-
-        def at(xy, z):
-            return np.array([pose((x, y, z)) for x, y in xy])
-
         shapes = [
             floor_shape(self, h),
             Shape("agent", "cylinder", (float(self.agent_radius), h), (0.85, 0.25, 0.25, 1.0),
-                  at(obs[:, L["agent_xy"]], h)),
-            Shape("goal", "cylinder", (float(self.goal_tolerance), h / 8), (0.2, 0.75, 0.3, 0.6),
-                  at(obs[:1, L["goal_xy"]], h / 8)),
+                  flat_poses(obs[:, L["agent_xy"]], h)),
+            *goal_and_obstacle_shapes(self, obs, h),
         ]
-        if obs[0, L["obstacle_flag"]][0] > 0.5:
-            shapes.append(Shape("obstacle", "cylinder", (float(self.obstacle_radius), h),
-                                (0.3, 0.3, 0.3, 1.0), at(obs[:1, L["obstacle_xy"]], h)))
         return shapes + edge_shapes(self, h)
 
 
